@@ -55,7 +55,11 @@ pub trait Task: Send + Sync {
     /// a physically failed rollout is an `Ok` with `failure` set.
     fn rollout(&self, theta: &[f64], seed: u64) -> Result<Rollout, TaskError>;
     /// Runs one rollout and records its trace.
-    fn rollout_with_trace(&self, theta: &[f64], seed: u64) -> Result<(Rollout, Self::Trace), TaskError>;
+    fn rollout_with_trace(
+        &self,
+        theta: &[f64],
+        seed: u64,
+    ) -> Result<(Rollout, Self::Trace), TaskError>;
 }
 
 /// Errors of the task crate.

@@ -1,0 +1,215 @@
+//! The ask/tell interface shared by every algorithm.
+//!
+//! An algorithm never owns the objective. It proposes parameter vectors with
+//! [`SearchAlgorithm::ask`], somebody evaluates them (a simulator, a cluster, a real
+//! robot) and hands the results back with [`SearchAlgorithm::tell`], which returns an
+//! [`UpdateReport`].
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{check_finite, check_len, Error};
+use crate::gaussian::Gaussian;
+use crate::rng::{domain, stream};
+
+/// One batch of evaluated samples, as handed to [`SearchAlgorithm::tell`].
+#[derive(Debug, Clone, Copy)]
+pub struct Batch<'a> {
+    /// The parameter vectors θ_i (usually those returned by `ask`).
+    pub thetas: &'a [Vec<f64>],
+    /// The rewards r_i, one per θ_i.
+    pub rewards: &'a [f64],
+    /// The outcomes o_i, one per θ_i. Algorithms that ignore outcomes accept an empty
+    /// slice. Finite outcomes are given as one-element vectors holding the category index.
+    pub outcomes: &'a [Vec<f64>],
+}
+
+impl<'a> Batch<'a> {
+    /// A batch without outcomes (for REPS, MORE and CMA-ES).
+    pub fn new(thetas: &'a [Vec<f64>], rewards: &'a [f64]) -> Self {
+        Batch {
+            thetas,
+            rewards,
+            outcomes: &[],
+        }
+    }
+
+    /// A batch with outcomes.
+    pub fn with_outcomes(
+        thetas: &'a [Vec<f64>],
+        rewards: &'a [f64],
+        outcomes: &'a [Vec<f64>],
+    ) -> Self {
+        Batch {
+            thetas,
+            rewards,
+            outcomes,
+        }
+    }
+
+    /// Validates lengths and finiteness against a parameter dimension.
+    ///
+    /// `outcome_dim` is `Some(d)` when the algorithm needs outcomes of dimension `d`.
+    pub fn validate(
+        &self,
+        dim: usize,
+        min_samples: usize,
+        outcome_dim: Option<usize>,
+    ) -> Result<(), Error> {
+        let n = self.thetas.len();
+        if n < min_samples {
+            return Err(Error::TooFewSamples {
+                needed: min_samples,
+                got: n,
+            });
+        }
+        check_len("rewards", n, self.rewards.len())?;
+        check_finite("rewards", self.rewards)?;
+        for (i, t) in self.thetas.iter().enumerate() {
+            check_len(&format!("theta {i}"), dim, t.len())?;
+            check_finite(&format!("theta {i}"), t)?;
+        }
+        if let Some(d) = outcome_dim {
+            check_len("outcomes", n, self.outcomes.len())?;
+            for (i, o) in self.outcomes.iter().enumerate() {
+                check_len(&format!("outcome {i}"), d, o.len())?;
+                check_finite(&format!("outcome {i}"), o)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// How a dual solve ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+#[non_exhaustive]
+pub enum SolverStatus {
+    /// Converged to tolerance.
+    Converged,
+    /// Stopped at the iteration limit; the post-solve checks still hold.
+    MaxIterations,
+    /// A bound on a multiplier was active at the solution.
+    BoundHit,
+    /// The primary solver failed and a documented fallback produced the result.
+    Fallback,
+    /// The update was rejected and the old distribution kept.
+    Rejected,
+    /// No dual to solve (CMA-ES).
+    NotApplicable,
+}
+
+/// Everything an update did, for logs and for users who want to check the mathematics.
+///
+/// Multipliers are in the caller's reward units (not the standardised units used inside).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct UpdateReport {
+    /// Algorithm name, such as `"reps"` or `"empowered"`.
+    pub algorithm: String,
+    /// Zero-based index of the update.
+    pub iteration: usize,
+    /// The KL multiplier η, when the algorithm has one.
+    pub eta: Option<f64>,
+    /// The feature multipliers μ (empty without outcomes).
+    pub mu: Vec<f64>,
+    /// MORE's entropy multiplier ω.
+    pub omega: Option<f64>,
+    /// The achieved KL: for sample-reweighting algorithms, KL(w̃ ‖ uniform) of the
+    /// normalised weights, the sample estimate that the bound ε constrains; for MORE,
+    /// KL(π_new ‖ π_old) of the Gaussians.
+    pub kl: f64,
+    /// KL(π_new ‖ π_old) between the fitted Gaussians.
+    pub gaussian_kl: f64,
+    /// The KL bound ε (NaN-free: 0 when the algorithm has none).
+    pub epsilon: f64,
+    /// ‖Σ w̃_i φ(o_i) − E_p̂[φ]‖_∞, the feature-matching residual (Empowered Skills).
+    pub feature_residual: Option<f64>,
+    /// The matching mode that ran: `"exact"` or `"l2(λ)"`.
+    pub matching: Option<String>,
+    /// How many outcomes lay outside the region and were clamped onto it.
+    pub clamped_outcomes: usize,
+    /// Solver iterations.
+    pub solver_iterations: usize,
+    /// Solver status.
+    pub solver_status: SolverStatus,
+    /// Entropy of the search distribution before the update, in nats.
+    pub entropy_before: f64,
+    /// Entropy after the update, in nats.
+    pub entropy_after: f64,
+    /// Whether the covariance floor acted in the fit.
+    pub covariance_floor_applied: bool,
+    /// Effective sample size 1/Σw̃² of the weights.
+    pub effective_sample_size: Option<f64>,
+    /// The normalised sample weights (sum 1), when the algorithm reweights samples.
+    pub weights: Vec<f64>,
+    /// Human-readable notes on fallbacks, bounds and warnings.
+    pub notes: Vec<String>,
+}
+
+impl UpdateReport {
+    /// A report with neutral defaults, to be filled in by an algorithm.
+    pub fn blank(algorithm: &str, iteration: usize, entropy_before: f64) -> Self {
+        UpdateReport {
+            algorithm: algorithm.to_string(),
+            iteration,
+            eta: None,
+            mu: Vec::new(),
+            omega: None,
+            kl: 0.0,
+            gaussian_kl: 0.0,
+            epsilon: 0.0,
+            feature_residual: None,
+            matching: None,
+            clamped_outcomes: 0,
+            solver_iterations: 0,
+            solver_status: SolverStatus::NotApplicable,
+            entropy_before,
+            entropy_after: entropy_before,
+            covariance_floor_applied: false,
+            effective_sample_size: None,
+            weights: Vec::new(),
+            notes: Vec::new(),
+        }
+    }
+}
+
+/// A search-distribution algorithm behind ask/tell.
+///
+/// Implementations are deterministic: `ask` at iteration `t` draws sample `i` from the
+/// stream `(seed, ASK, t, i)`, so the same seed gives bit-identical batches on any number
+/// of threads, and `tell` is a sequential reduction.
+pub trait SearchAlgorithm: Send {
+    /// A short name: `"reps"`, `"empowered"`, `"more"`, `"cmaes"`.
+    fn name(&self) -> &'static str;
+    /// Parameter dimension.
+    fn dim(&self) -> usize;
+    /// How many samples `ask` returns.
+    fn population_size(&self) -> usize;
+    /// The number of completed updates.
+    fn iteration(&self) -> usize;
+    /// The current search distribution (for CMA-ES, N(m, σ²C)).
+    fn distribution(&self) -> &Gaussian;
+    /// Proposes the next batch of parameter vectors.
+    fn ask(&mut self) -> Vec<Vec<f64>>;
+    /// Updates the search distribution from an evaluated batch.
+    fn tell(&mut self, batch: &Batch<'_>) -> Result<UpdateReport, Error>;
+}
+
+/// Draws `n` samples of `dist` for iteration `iteration`, sample `i` from its own stream.
+///
+/// ```
+/// use empowered::{sample_population, Gaussian};
+/// let g = Gaussian::isotropic(vec![0.0; 3], 1.0).unwrap();
+/// let a = sample_population(&g, 5, 42, 0);
+/// assert_eq!(a, sample_population(&g, 5, 42, 0));
+/// assert_eq!(a[2], sample_population(&g, 3, 42, 0)[2]); // index, not batch size, decides
+/// ```
+pub fn sample_population(dist: &Gaussian, n: usize, seed: u64, iteration: usize) -> Vec<Vec<f64>> {
+    (0..n)
+        .map(|i| {
+            dist.sample(&mut stream(
+                seed,
+                &[domain::ASK, iteration as u64, i as u64],
+            ))
+        })
+        .collect()
+}
