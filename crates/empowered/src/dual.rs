@@ -1,0 +1,584 @@
+//! The duals of episodic REPS and Empowered Skills, and their solvers.
+//!
+//! Everything here works on **standardised** rewards r' = (r − max r)/s (s = std r) with
+//! β' = β/s, which leaves the weights unchanged and puts η on a fixed scale
+//! (ALGORITHM-NOTES §3). The feature multipliers are parametrised as μ = β'·ν.
+//!
+//! With x = (t = ln η, ν) the Empowered Skills dual (thesis eq. 3.28) on samples is
+//!
+//! ```text
+//! g(η, ν) = η ε + η ln( (1/N) Σ_i exp(a_i) ) + β' ln Σ_m exp(ln w_m − ν·G_m) [+ β' λ/2 ‖ν‖²]
+//!   a_i = (r'_i + β' ν·φ_i) / η
+//! ```
+//!
+//! where (G_m, ln w_m) is the quadrature rule over the outcome region (or the identity
+//! and zeros for finite outcomes). It is jointly convex in (η, μ). It is minimised by a
+//! projected Newton method with an analytic gradient and Hessian, an Armijo line search
+//! and box bounds on ln η and ν; afterwards the KL of the normalised weights is checked
+//! against ε and, if it is violated, η is re-solved by bisection with ν fixed.
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::algorithm::SolverStatus;
+
+/// Numerically stable ln Σ exp(x_i); −∞ for an empty slice.
+pub fn log_sum_exp(xs: &[f64]) -> f64 {
+    let m = xs.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    if !m.is_finite() {
+        return m;
+    }
+    m + xs.iter().map(|x| (x - m).exp()).sum::<f64>().ln()
+}
+
+/// softmax(x) written into `out`; returns ln Σ exp(x).
+fn softmax_into(xs: &[f64], out: &mut [f64]) -> f64 {
+    let m = xs.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let mut s = 0.0;
+    for (o, x) in out.iter_mut().zip(xs) {
+        *o = (x - m).exp();
+        s += *o;
+    }
+    for o in out.iter_mut() {
+        *o /= s;
+    }
+    m + s.ln()
+}
+
+/// KL(w ‖ uniform) = Σ w_i ln(N w_i) of normalised weights.
+pub fn kl_to_uniform(w: &[f64]) -> f64 {
+    let n = w.len() as f64;
+    w.iter()
+        .filter(|&&v| v > 0.0)
+        .map(|&v| v * (n * v).ln())
+        .sum::<f64>()
+        .max(0.0)
+}
+
+/// Solver options shared by both duals.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolverOptions {
+    /// Newton iteration limit.
+    pub max_iterations: usize,
+    /// Bound on |ν_i| (μ = β'ν in standardised units).
+    pub nu_bound: f64,
+    /// ℓ2 relaxation λ of the feature matching (0 = exact matching).
+    pub l2: f64,
+    /// Lower bound on η in standardised units.
+    pub eta_min: f64,
+    /// Upper bound on η in standardised units.
+    pub eta_max: f64,
+    /// Tolerance on |∂g/∂η| = |ε − KL| and on the feature residual.
+    pub tolerance: f64,
+}
+
+impl Default for SolverOptions {
+    fn default() -> Self {
+        SolverOptions {
+            max_iterations: 100,
+            nu_bound: 1e3,
+            l2: 0.0,
+            eta_min: 1e-8,
+            eta_max: 1e8,
+            tolerance: 1e-9,
+        }
+    }
+}
+
+/// The solution of a dual, in standardised units.
+#[derive(Debug, Clone)]
+pub struct DualSolution {
+    /// η (standardised).
+    pub eta: f64,
+    /// ν, with μ = β'ν (standardised). Empty for REPS.
+    pub nu: Vec<f64>,
+    /// Normalised sample weights.
+    pub weights: Vec<f64>,
+    /// KL(w ‖ uniform).
+    pub kl: f64,
+    /// ‖Φᵀw − E_p̂[φ]‖_∞ (0 for REPS).
+    pub feature_residual: f64,
+    /// Newton iterations (plus bisection steps, if any).
+    pub iterations: usize,
+    /// How the solve ended.
+    pub status: SolverStatus,
+    /// What happened, for the report.
+    pub notes: Vec<String>,
+    /// The dual value at the solution.
+    pub value: f64,
+}
+
+/// The episodic REPS dual g(η) = ηε + η ln((1/N) Σ exp(r'_i/η)).
+///
+/// Returns (g, ∂g/∂η, ∂²g/∂η²).
+pub fn reps_dual(r: &[f64], epsilon: f64, eta: f64) -> (f64, f64, f64) {
+    let n = r.len() as f64;
+    let a: Vec<f64> = r.iter().map(|v| v / eta).collect();
+    let mut w = vec![0.0; a.len()];
+    let lse = softmax_into(&a, &mut w);
+    let mean_a: f64 = w.iter().zip(&a).map(|(w, a)| w * a).sum();
+    let var_a: f64 = w
+        .iter()
+        .zip(&a)
+        .map(|(w, a)| w * (a - mean_a).powi(2))
+        .sum();
+    let g = eta * epsilon + eta * (lse - n.ln());
+    let dg = epsilon + lse - n.ln() - mean_a;
+    let d2g = var_a / eta;
+    (g, dg, d2g)
+}
+
+fn weights_for(c: &[f64], eta: f64) -> Vec<f64> {
+    let a: Vec<f64> = c.iter().map(|v| v / eta).collect();
+    let mut w = vec![0.0; a.len()];
+    softmax_into(&a, &mut w);
+    w
+}
+
+/// Finds the smallest η in [lo, hi] (log-bisection) with KL(softmax(c/η)) ≤ ε.
+///
+/// KL(softmax(c/η) ‖ uniform) falls monotonically in η, so this is well defined.
+fn bisect_eta(c: &[f64], epsilon: f64, mut lo: f64, mut hi: f64) -> (f64, usize) {
+    let mut steps = 0;
+    if kl_to_uniform(&weights_for(c, lo)) <= epsilon {
+        return (lo, 0);
+    }
+    while kl_to_uniform(&weights_for(c, hi)) > epsilon && steps < 200 {
+        hi *= 10.0;
+        steps += 1;
+    }
+    for _ in 0..200 {
+        if hi / lo < 1.0 + 1e-12 {
+            break;
+        }
+        let mid = (lo * hi).sqrt();
+        steps += 1;
+        if kl_to_uniform(&weights_for(c, mid)) > epsilon {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    (hi, steps)
+}
+
+/// Solves the REPS dual in t = ln η by safeguarded Newton, then checks KL ≤ ε and falls
+/// back to bisection if the check fails.
+pub fn solve_reps(r: &[f64], epsilon: f64, opts: &SolverOptions) -> DualSolution {
+    let (lo_t, hi_t) = (opts.eta_min.ln(), opts.eta_max.ln());
+    let max_kl = {
+        let m = r.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        let ties = r
+            .iter()
+            .filter(|&&v| v >= m - 1e-14 * (1.0 + m.abs()))
+            .count();
+        (r.len() as f64 / ties as f64).ln()
+    };
+    let mut notes = Vec::new();
+    if max_kl <= epsilon {
+        // ∂g/∂η = ε − KL > 0 everywhere: the bound cannot bind and η goes to its floor.
+        let eta = opts.eta_min;
+        let w = weights_for(r, eta);
+        notes.push(format!(
+            "the KL bound cannot bind (largest reachable KL {max_kl:.3} ≤ ε): η at its lower bound"
+        ));
+        let (value, _, _) = reps_dual(r, epsilon, eta);
+        return DualSolution {
+            eta,
+            nu: Vec::new(),
+            kl: kl_to_uniform(&w),
+            weights: w,
+            feature_residual: 0.0,
+            iterations: 0,
+            status: SolverStatus::BoundHit,
+            notes,
+            value,
+        };
+    }
+    let mut t: f64 = 0.0;
+    let mut iterations = 0;
+    let mut converged = false;
+    for _ in 0..opts.max_iterations {
+        iterations += 1;
+        let eta = t.exp();
+        let (g, dg, d2g) = reps_dual(r, epsilon, eta);
+        let gt = eta * dg;
+        let gtt = eta * eta * d2g + eta * dg;
+        if dg.abs() <= opts.tolerance * epsilon.max(1.0) {
+            converged = true;
+            break;
+        }
+        let step = if gtt > 0.0 { -gt / gtt } else { -gt.signum() };
+        let step = step.clamp(-2.0, 2.0);
+        let mut s = 1.0;
+        let mut moved = false;
+        for _ in 0..50 {
+            let tn = (t + s * step).clamp(lo_t, hi_t);
+            let (gn, _, _) = reps_dual(r, epsilon, tn.exp());
+            if gn <= g + 1e-4 * s * step * gt {
+                t = tn;
+                moved = true;
+                break;
+            }
+            s *= 0.5;
+        }
+        if !moved {
+            break;
+        }
+    }
+    let mut eta = t.exp();
+    let mut w = weights_for(r, eta);
+    let mut kl = kl_to_uniform(&w);
+    let mut status = if converged {
+        SolverStatus::Converged
+    } else {
+        SolverStatus::MaxIterations
+    };
+    if kl > epsilon * (1.0 + 1e-9) || !converged {
+        let (e, steps) = bisect_eta(r, epsilon, opts.eta_min, eta.max(opts.eta_min) * 2.0);
+        if kl > epsilon * (1.0 + 1e-9) {
+            notes.push(format!(
+                "Newton ended with KL {kl:.6} > ε; η re-solved by bisection"
+            ));
+            status = SolverStatus::Fallback;
+            eta = e;
+        } else if e < eta {
+            // Newton stopped early on the safe side: bisection tightens it.
+            eta = e;
+        }
+        iterations += steps;
+        w = weights_for(r, eta);
+        kl = kl_to_uniform(&w);
+    }
+    let (value, _, _) = reps_dual(r, epsilon, eta);
+    DualSolution {
+        eta,
+        nu: Vec::new(),
+        weights: w,
+        kl,
+        feature_residual: 0.0,
+        iterations,
+        status,
+        notes,
+        value,
+    }
+}
+
+/// The Empowered Skills dual on samples: features Φ (N×k) of the sample outcomes, the
+/// quadrature rule (G: M×k, ln w: M) and the standardised rewards.
+pub struct EmpoweredDual<'a> {
+    /// Standardised rewards r'.
+    pub r: &'a [f64],
+    /// Sample features Φ (N×k).
+    pub phi: &'a DMatrix<f64>,
+    /// Quadrature-node features G (M×k).
+    pub g: &'a DMatrix<f64>,
+    /// Quadrature log-weights (M).
+    pub log_w: &'a [f64],
+    /// β' = β/s.
+    pub beta: f64,
+    /// KL bound ε.
+    pub epsilon: f64,
+    /// ℓ2 relaxation λ (0 = exact matching).
+    pub l2: f64,
+}
+
+/// Value, gradient and (optionally) Hessian of the dual at x = (ln η, ν).
+pub struct DualEval {
+    /// g(x).
+    pub value: f64,
+    /// ∇g(x), length k + 1, η-entry first (w.r.t. ln η).
+    pub grad: DVector<f64>,
+    /// ∇²g(x), if asked for.
+    pub hessian: Option<DMatrix<f64>>,
+    /// Normalised sample weights.
+    pub weights: Vec<f64>,
+    /// ∂g/∂η (not ln η).
+    pub d_eta: f64,
+    /// Φᵀw − E_p̂[φ].
+    pub residual: DVector<f64>,
+}
+
+impl EmpoweredDual<'_> {
+    fn k(&self) -> usize {
+        self.phi.ncols()
+    }
+
+    /// The combined standardised "rewards" c_i = r'_i + β' ν·φ_i.
+    fn combined(&self, nu: &[f64]) -> Vec<f64> {
+        let k = self.k();
+        (0..self.r.len())
+            .map(|i| {
+                let mut s = 0.0;
+                for j in 0..k {
+                    s += self.phi[(i, j)] * nu[j];
+                }
+                self.r[i] + self.beta * s
+            })
+            .collect()
+    }
+
+    /// Evaluates the dual at (ln η, ν).
+    pub fn eval(&self, x: &[f64], hessian: bool) -> DualEval {
+        let k = self.k();
+        let n = self.r.len();
+        let eta = x[0].exp();
+        let nu = &x[1..];
+        let c = self.combined(nu);
+        let a: Vec<f64> = c.iter().map(|v| v / eta).collect();
+        let mut w = vec![0.0; n];
+        let lse_a = softmax_into(&a, &mut w);
+        let mean_a: f64 = w.iter().zip(&a).map(|(w, a)| w * a).sum();
+        let nu_v = DVector::from_column_slice(nu);
+        let b_vec = -(self.g * &nu_v);
+        let b: Vec<f64> = b_vec.iter().zip(self.log_w).map(|(b, lw)| b + lw).collect();
+        let mut p = vec![0.0; b.len()];
+        let lse_b = softmax_into(&b, &mut p);
+        let ln_n = (n as f64).ln();
+        let value = eta * self.epsilon
+            + eta * (lse_a - ln_n)
+            + self.beta * lse_b
+            + 0.5 * self.beta * self.l2 * nu_v.norm_squared();
+        let d_eta = self.epsilon + lse_a - ln_n - mean_a;
+        let wv = DVector::from_column_slice(&w);
+        let pv = DVector::from_column_slice(&p);
+        let phi_w = self.phi.transpose() * &wv;
+        let g_p = self.g.transpose() * &pv;
+        let residual = &phi_w - &g_p;
+        let mut grad = DVector::zeros(k + 1);
+        grad[0] = eta * d_eta;
+        for j in 0..k {
+            grad[j + 1] = self.beta * (residual[j] + self.l2 * nu[j]);
+        }
+        let hess = hessian.then(|| {
+            // Sample part: (1/η) Bᵀ(diag w − wwᵀ)B with B = [−a | β'Φ] in (η, ν), then
+            // the chain rule for t = ln η.
+            let mut bm = DMatrix::zeros(n, k + 1);
+            for i in 0..n {
+                let sw = w[i].sqrt();
+                bm[(i, 0)] = -(a[i] - mean_a) * sw;
+                for j in 0..k {
+                    bm[(i, j + 1)] = self.beta * (self.phi[(i, j)] - phi_w[j]) * sw;
+                }
+            }
+            let mut h = (bm.transpose() * &bm) / eta;
+            // Outcome part: β' Cov_p̂(φ) (+ β'λ I) in the ν block.
+            let m = p.len();
+            let mut gs = DMatrix::zeros(m, k);
+            for r in 0..m {
+                let sp = p[r].sqrt();
+                for j in 0..k {
+                    gs[(r, j)] = (self.g[(r, j)] - g_p[j]) * sp;
+                }
+            }
+            let cov = gs.transpose() * gs;
+            for i in 0..k {
+                for j in 0..k {
+                    h[(i + 1, j + 1)] += self.beta * cov[(i, j)];
+                }
+                h[(i + 1, i + 1)] += self.beta * self.l2;
+            }
+            // d/dt = η d/dη: scale the η row/column, add the first-order term.
+            for j in 0..=k {
+                h[(0, j)] *= eta;
+                h[(j, 0)] *= eta;
+            }
+            h[(0, 0)] += eta * d_eta;
+            h
+        });
+        DualEval {
+            value,
+            grad,
+            hessian: hess,
+            weights: w,
+            d_eta,
+            residual,
+        }
+    }
+
+    /// Minimises the dual by projected Newton from η₀ (e.g. the REPS solution) and ν = 0.
+    pub fn solve(&self, eta0: f64, opts: &SolverOptions) -> DualSolution {
+        let k = self.k();
+        let lower: Vec<f64> = std::iter::once(opts.eta_min.ln())
+            .chain(std::iter::repeat_n(-opts.nu_bound, k))
+            .collect();
+        let upper: Vec<f64> = std::iter::once(opts.eta_max.ln())
+            .chain(std::iter::repeat_n(opts.nu_bound, k))
+            .collect();
+        let project = |x: &mut [f64]| {
+            for (i, v) in x.iter_mut().enumerate() {
+                *v = v.clamp(lower[i], upper[i]);
+            }
+        };
+        let mut x = vec![0.0; k + 1];
+        x[0] = eta0.clamp(opts.eta_min, opts.eta_max).ln();
+        let mut notes = Vec::new();
+        let mut iterations = 0;
+        let mut converged = false;
+        let mut ev = self.eval(&x, true);
+        for _ in 0..opts.max_iterations {
+            iterations += 1;
+            let feat_ok = ev
+                .residual
+                .iter()
+                .zip(&x[1..])
+                .all(|(r, _)| r.abs() <= opts.tolerance * 10.0)
+                || self.beta == 0.0;
+            // Variables at a bound whose gradient pushes outwards are held fixed.
+            let active: Vec<bool> = (0..=k)
+                .map(|i| {
+                    let at_lo = x[i] <= lower[i] + 1e-12 && ev.grad[i] > 0.0;
+                    let at_hi = x[i] >= upper[i] - 1e-12 && ev.grad[i] < 0.0;
+                    at_lo || at_hi
+                })
+                .collect();
+            let free_res_ok =
+                (0..k).all(|j| active[j + 1] || ev.residual[j].abs() <= opts.tolerance * 10.0);
+            let eta_ok = active[0] || ev.d_eta.abs() <= opts.tolerance * self.epsilon.max(1.0);
+            if eta_ok && (feat_ok || free_res_ok) {
+                converged = true;
+                break;
+            }
+            let h = ev
+                .hessian
+                .take()
+                .unwrap_or_else(|| self.eval(&x, true).hessian.unwrap());
+            let free: Vec<usize> = (0..=k).filter(|&i| !active[i]).collect();
+            let nf = free.len();
+            let mut hf = DMatrix::zeros(nf, nf);
+            let mut gf = DVector::zeros(nf);
+            for (a, &i) in free.iter().enumerate() {
+                gf[a] = ev.grad[i];
+                for (b, &j) in free.iter().enumerate() {
+                    hf[(a, b)] = h[(i, j)];
+                }
+            }
+            let scale = hf
+                .diagonal()
+                .iter()
+                .cloned()
+                .fold(0.0, f64::max)
+                .max(1e-300);
+            let mut damping = 1e-12 * scale;
+            let step_free = loop {
+                let mut hd = hf.clone();
+                for a in 0..nf {
+                    hd[(a, a)] += damping;
+                }
+                if let Some(ch) = hd.cholesky() {
+                    let s = ch.solve(&(-&gf));
+                    if s.iter().all(|v| v.is_finite()) {
+                        break s;
+                    }
+                }
+                damping = (damping * 100.0).max(1e-10 * scale);
+                if damping > 1e6 * scale {
+                    break -&gf / scale;
+                }
+            };
+            let mut dir = vec![0.0; k + 1];
+            for (a, &i) in free.iter().enumerate() {
+                dir[i] = step_free[a];
+            }
+            // Keep a single step from moving ln η wildly.
+            let max_dt = dir[0].abs();
+            let pre = if max_dt > 3.0 { 3.0 / max_dt } else { 1.0 };
+            let mut s = pre;
+            let mut accepted = None;
+            for _ in 0..60 {
+                let mut xn: Vec<f64> = x.iter().zip(&dir).map(|(x, d)| x + s * d).collect();
+                project(&mut xn);
+                let decrease: f64 = (0..=k).map(|i| ev.grad[i] * (xn[i] - x[i])).sum();
+                let en = self.eval(&xn, false);
+                if en.value.is_finite()
+                    && en.value <= ev.value + 1e-4 * decrease.min(0.0) + 1e-15 * ev.value.abs()
+                {
+                    accepted = Some((xn, en));
+                    break;
+                }
+                s *= 0.5;
+            }
+            match accepted {
+                Some((xn, _)) => {
+                    let moved = xn
+                        .iter()
+                        .zip(&x)
+                        .any(|(a, b)| (a - b).abs() > 1e-15 * (1.0 + b.abs()));
+                    x = xn;
+                    ev = self.eval(&x, true);
+                    if !moved {
+                        break;
+                    }
+                }
+                None => break,
+            }
+        }
+        let bound_hit = x[1..]
+            .iter()
+            .any(|v| v.abs() >= opts.nu_bound * (1.0 - 1e-9));
+        if bound_hit {
+            notes.push(format!(
+                "|ν| reached its bound {} (exact matching asks for a more concentrated outcome density than the region allows)",
+                opts.nu_bound
+            ));
+        }
+        let mut status = if bound_hit {
+            SolverStatus::BoundHit
+        } else if converged {
+            SolverStatus::Converged
+        } else {
+            SolverStatus::MaxIterations
+        };
+        let mut eta = x[0].exp();
+        let nu = x[1..].to_vec();
+        let c = self.combined(&nu);
+        let mut w = weights_for(&c, eta);
+        let mut kl = kl_to_uniform(&w);
+        if kl > self.epsilon * (1.0 + 1e-9) {
+            let (e, steps) = bisect_eta(&c, self.epsilon, opts.eta_min, eta * 2.0);
+            notes.push(format!(
+                "the solve ended with KL {kl:.6} > ε = {}; η re-solved by bisection with ν fixed",
+                self.epsilon
+            ));
+            iterations += steps;
+            eta = e;
+            w = weights_for(&c, eta);
+            kl = kl_to_uniform(&w);
+            status = SolverStatus::Fallback;
+        }
+        x[0] = eta.ln();
+        let fin = self.eval(&x, false);
+        DualSolution {
+            eta,
+            nu,
+            weights: w,
+            kl,
+            feature_residual: fin.residual.amax(),
+            iterations,
+            status,
+            notes,
+            value: fin.value,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_sum_exp_is_stable() {
+        assert!((log_sum_exp(&[1000.0, 1000.0]) - (1000.0 + 2f64.ln())).abs() < 1e-12);
+        assert_eq!(log_sum_exp(&[]), f64::NEG_INFINITY);
+    }
+
+    #[test]
+    fn reps_solution_meets_the_bound() {
+        let r: Vec<f64> = (0..50).map(|i| -((i * 7 % 13) as f64)).collect();
+        let m = r.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        let s = 3.0;
+        let r: Vec<f64> = r.iter().map(|v| (v - m) / s).collect();
+        let sol = solve_reps(&r, 0.5, &SolverOptions::default());
+        assert!(sol.kl <= 0.5 * (1.0 + 1e-9), "{}", sol.kl);
+        assert!((sol.kl - 0.5).abs() < 1e-6, "{}", sol.kl);
+    }
+}

@@ -1,0 +1,500 @@
+//! Empowered Skills (thesis ch. 3–4): REPS plus the entropy of chosen outcomes.
+//!
+//! The update maximises J(π) + β·H_O(π) subject to KL(π ‖ q) ≤ ε. For continuous
+//! outcomes the outcome density is the maximum-entropy density p̂(o) ∝ exp(−μ·φ(o)/β)
+//! whose RBF feature expectations match those of the reweighted samples; for finite
+//! outcomes the features are one-hot and the match is exact (thesis 3.2). The sample
+//! weights are w_i ∝ exp((r_i + μ·φ(o_i))/η): μ·φ acts as an intrinsic reward for rare
+//! outcomes. See [`crate::dual`] for the dual and its solver.
+
+use nalgebra::DMatrix;
+use serde::{Deserialize, Serialize};
+
+use crate::algorithm::{sample_population, Batch, SearchAlgorithm, UpdateReport};
+use crate::dual::{solve_reps, EmpoweredDual, SolverOptions};
+use crate::error::{check_finite, check_len, Error};
+use crate::gaussian::{CovarianceFloor, Gaussian};
+use crate::outcome::{OutcomeSpace, Quadrature, QuadratureConfig, RbfFeatures};
+use crate::reps::{check_epsilon, check_population, refit, standardize};
+use crate::rng::{domain, stream};
+
+/// How the RBF features are chosen.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FeatureConfig {
+    /// Number of centres k drawn from the iteration's outcomes (default 20, thesis 4.2.2).
+    pub count: usize,
+    /// Pinned centres (then `count` is ignored).
+    pub centers: Option<Vec<Vec<f64>>>,
+    /// Pinned widths w_i, one per pinned centre; without them the median rule is used.
+    pub widths: Option<Vec<f64>>,
+    /// Smallest width, as a multiple of the quadrature's cell size (default 1), so that
+    /// the grid resolves every feature even when outcomes collapse.
+    pub min_width_cells: f64,
+}
+
+impl Default for FeatureConfig {
+    fn default() -> Self {
+        FeatureConfig {
+            count: 20,
+            centers: None,
+            widths: None,
+            min_width_cells: 1.0,
+        }
+    }
+}
+
+/// Feature matching: exact (the thesis algorithm) or an opt-in ℓ2 relaxation.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum Matching {
+    /// Exact matching Σ w̃_i φ(o_i) = E_p̂[φ] (thesis).
+    #[default]
+    Exact,
+    /// Adds β'·λ/2·‖ν‖² to the dual: soft constraints with penalty 1/λ.
+    L2 {
+        /// The relaxation strength λ > 0.
+        lambda: f64,
+    },
+}
+
+impl Matching {
+    fn label(&self) -> String {
+        match self {
+            Matching::Exact => "exact".into(),
+            Matching::L2 { lambda } => format!("l2({lambda})"),
+        }
+    }
+}
+
+/// Hyper-parameters of Empowered Skills.
+///
+/// ```
+/// use empowered::EmpoweredConfig;
+/// let c: EmpoweredConfig = serde_json::from_str(r#"{"beta": 2.0, "epsilon": 0.5}"#).unwrap();
+/// assert_eq!(c.features.count, 20);
+/// assert_eq!(c.quadrature.grid_points_per_dim, 64);
+/// c.validate().unwrap();
+/// ```
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EmpoweredConfig {
+    /// KL bound ε (> 0).
+    pub epsilon: f64,
+    /// Outcome-entropy weight β (≥ 0), in reward units. β = 0 is exactly REPS.
+    pub beta: f64,
+    /// Samples per iteration N (≥ 2).
+    pub population_size: usize,
+    /// Seed of the sampling and centre-drawing streams.
+    pub seed: u64,
+    /// RBF features.
+    pub features: FeatureConfig,
+    /// Quadrature of the outcome integral.
+    pub quadrature: QuadratureConfig,
+    /// Exact or relaxed matching.
+    pub matching: Matching,
+    /// Bound on |ν| with μ = β'ν in standardised units (default 1000).
+    pub nu_bound: f64,
+    /// Dual-solver iteration limit.
+    pub max_iterations: usize,
+    /// Covariance floor of the fit.
+    pub covariance_floor: CovarianceFloor,
+}
+
+impl Default for EmpoweredConfig {
+    fn default() -> Self {
+        EmpoweredConfig {
+            epsilon: 0.5,
+            beta: 1.0,
+            population_size: 50,
+            seed: 0,
+            features: FeatureConfig::default(),
+            quadrature: QuadratureConfig::default(),
+            matching: Matching::Exact,
+            nu_bound: 1e3,
+            max_iterations: 100,
+            covariance_floor: CovarianceFloor::default(),
+        }
+    }
+}
+
+impl EmpoweredConfig {
+    /// Checks every field's range.
+    pub fn validate(&self) -> Result<(), Error> {
+        check_epsilon(self.epsilon)?;
+        if !(self.beta >= 0.0) || !self.beta.is_finite() {
+            return Err(Error::param(
+                "beta",
+                self.beta,
+                "must be a finite number ≥ 0",
+            ));
+        }
+        check_population(self.population_size)?;
+        self.quadrature.validate()?;
+        if self.features.count == 0 && self.features.centers.is_none() {
+            return Err(Error::param(
+                "features.count",
+                0.0,
+                "at least one RBF feature is needed",
+            ));
+        }
+        if let Some(c) = &self.features.centers {
+            if c.is_empty() {
+                return Err(Error::InvalidInput("features.centers is empty".into()));
+            }
+            if let Some(w) = &self.features.widths {
+                RbfFeatures::new(c.clone(), w.clone())?;
+            }
+        } else if self.features.widths.is_some() {
+            return Err(Error::InvalidInput(
+                "features.widths needs features.centers: pin both, or neither".into(),
+            ));
+        }
+        if !(self.features.min_width_cells >= 0.0) || !self.features.min_width_cells.is_finite() {
+            return Err(Error::param(
+                "features.min_width_cells",
+                self.features.min_width_cells,
+                "must be ≥ 0",
+            ));
+        }
+        if let Matching::L2 { lambda } = self.matching {
+            if !(lambda > 0.0) || !lambda.is_finite() {
+                return Err(Error::param(
+                    "matching.l2.lambda",
+                    lambda,
+                    "must be a finite number > 0",
+                ));
+            }
+        }
+        if !(self.nu_bound > 0.0) {
+            return Err(Error::param("nu_bound", self.nu_bound, "must be > 0"));
+        }
+        if self.max_iterations == 0 {
+            return Err(Error::param("max_iterations", 0.0, "must be at least 1"));
+        }
+        Ok(())
+    }
+}
+
+/// The feature matrices of one update: Φ (N×k), G (M×k), ln w (M), and what was clamped.
+struct FeatureSetup {
+    phi: DMatrix<f64>,
+    g: DMatrix<f64>,
+    log_w: Vec<f64>,
+    clamped: usize,
+    features: Option<RbfFeatures>,
+}
+
+fn setup_features(
+    outcomes: &[Vec<f64>],
+    space: &OutcomeSpace,
+    config: &EmpoweredConfig,
+    iteration: usize,
+) -> Result<FeatureSetup, Error> {
+    match space {
+        OutcomeSpace::Continuous(region) => {
+            let mut clamped = 0;
+            let inside: Vec<Vec<f64>> = outcomes
+                .iter()
+                .map(|o| {
+                    let mut o = o.clone();
+                    if region.clamp(&mut o) {
+                        clamped += 1;
+                    }
+                    o
+                })
+                .collect();
+            let quad = Quadrature::for_region(region, &config.quadrature, iteration as u32);
+            let cell = quad.resolution.iter().cloned().fold(0.0, f64::max);
+            let min_width = config.features.min_width_cells * cell;
+            let features = match (&config.features.centers, &config.features.widths) {
+                (Some(c), Some(w)) => RbfFeatures::new(c.clone(), w.clone())?,
+                (Some(c), None) => {
+                    for (i, ci) in c.iter().enumerate() {
+                        check_len(&format!("features.centers[{i}]"), region.dim(), ci.len())?;
+                    }
+                    let widths = c
+                        .iter()
+                        .map(|ci| {
+                            let mut d2: Vec<f64> = inside
+                                .iter()
+                                .map(|o| o.iter().zip(ci).map(|(a, b)| (a - b).powi(2)).sum())
+                                .collect();
+                            d2.sort_by(|a, b| a.total_cmp(b));
+                            let n = d2.len();
+                            let med = if n % 2 == 1 {
+                                d2[n / 2]
+                            } else {
+                                0.5 * (d2[n / 2 - 1] + d2[n / 2])
+                            };
+                            med.sqrt().max(min_width).max(1e-300)
+                        })
+                        .collect();
+                    RbfFeatures::new(c.clone(), widths)?
+                }
+                _ => RbfFeatures::from_outcomes(
+                    &inside,
+                    config.features.count,
+                    min_width.max(1e-300),
+                    &mut stream(config.seed, &[domain::TELL, iteration as u64]),
+                )?,
+            };
+            if features.dim() != region.dim() {
+                return Err(Error::InvalidInput(format!(
+                    "the RBF centres have dimension {}, the outcome region {}",
+                    features.dim(),
+                    region.dim()
+                )));
+            }
+            let phi = features.matrix(&inside);
+            let g = quad.feature_matrix(&features);
+            let log_w = vec![quad.log_weight; g.nrows()];
+            Ok(FeatureSetup {
+                phi,
+                g,
+                log_w,
+                clamped,
+                features: Some(features),
+            })
+        }
+        OutcomeSpace::Finite { categories } => {
+            let c = *categories;
+            if c < 2 {
+                return Err(Error::param(
+                    "categories",
+                    c as f64,
+                    "a finite outcome space needs at least 2 categories",
+                ));
+            }
+            let mut phi = DMatrix::zeros(outcomes.len(), c);
+            for (i, o) in outcomes.iter().enumerate() {
+                let v = o[0];
+                if v.fract() != 0.0 || v < 0.0 || v >= c as f64 {
+                    return Err(Error::InvalidInput(format!(
+                        "outcome {i} is {v}, but finite outcomes are category indices 0..{c}"
+                    )));
+                }
+                phi[(i, v as usize)] = 1.0;
+            }
+            Ok(FeatureSetup {
+                phi,
+                g: DMatrix::identity(c, c),
+                log_w: vec![0.0; c],
+                clamped: 0,
+                features: None,
+            })
+        }
+    }
+}
+
+/// The result of [`empowered_update`]: the new distribution, the report, and the RBF
+/// features that were used (continuous outcomes only).
+#[derive(Debug, Clone)]
+pub struct EmpoweredUpdate {
+    /// The fitted search distribution.
+    pub distribution: Gaussian,
+    /// What the update did.
+    pub report: UpdateReport,
+    /// The RBF features of this update.
+    pub features: Option<RbfFeatures>,
+}
+
+/// One Empowered Skills update of `dist` from a batch with outcomes (the offline entry point).
+///
+/// ```
+/// use empowered::{empowered_update, Batch, EmpoweredConfig, Gaussian};
+/// use empowered::outcome::{BoxRegion, OutcomeSpace};
+/// let q = Gaussian::isotropic(vec![0.0, 0.0], 0.25).unwrap();
+/// let thetas = empowered::sample_population(&q, 50, 1, 0);
+/// let rewards: Vec<f64> = thetas.iter().map(|t| -(t[0] * t[0] + t[1] * t[1])).collect();
+/// let space = OutcomeSpace::Continuous(BoxRegion::new(vec![-1.0; 2], vec![1.0; 2]).unwrap());
+/// let cfg = EmpoweredConfig { beta: 1.0, ..Default::default() };
+/// let up = empowered_update(&q, &Batch::with_outcomes(&thetas, &rewards, &thetas), &cfg, &space, 0).unwrap();
+/// assert!(up.report.kl <= cfg.epsilon * (1.0 + 1e-9));
+/// assert!(up.report.feature_residual.unwrap() < 1e-6);
+/// ```
+pub fn empowered_update(
+    dist: &Gaussian,
+    batch: &Batch<'_>,
+    config: &EmpoweredConfig,
+    space: &OutcomeSpace,
+    iteration: usize,
+) -> Result<EmpoweredUpdate, Error> {
+    config.validate()?;
+    batch.validate(dist.dim(), 2, Some(space.outcome_dim()))?;
+    for o in batch.outcomes {
+        check_finite("outcome", o)?;
+    }
+    let (r, s) = standardize(batch.rewards);
+    let opts = SolverOptions {
+        max_iterations: config.max_iterations,
+        nu_bound: config.nu_bound,
+        l2: match config.matching {
+            Matching::Exact => 0.0,
+            Matching::L2 { lambda } => lambda,
+        },
+        ..SolverOptions::default()
+    };
+    let reps = solve_reps(&r, config.epsilon, &opts);
+    let setup = setup_features(batch.outcomes, space, config, iteration)?;
+    let mut report = UpdateReport::blank("empowered", iteration, dist.entropy());
+    report.epsilon = config.epsilon;
+    report.matching = Some(config.matching.label());
+    report.clamped_outcomes = setup.clamped;
+    if setup.clamped > 0 {
+        report.notes.push(format!(
+            "{} outcome(s) lay outside the outcome region and were clamped onto it",
+            setup.clamped
+        ));
+    }
+    let beta_s = config.beta / s;
+    let sol = if config.beta == 0.0 {
+        // β = 0 removes the outcome term: the update is exactly REPS.
+        let mut sol = reps;
+        sol.nu = vec![0.0; setup.phi.ncols()];
+        sol
+    } else {
+        let dual = EmpoweredDual {
+            r: &r,
+            phi: &setup.phi,
+            g: &setup.g,
+            log_w: &setup.log_w,
+            beta: beta_s,
+            epsilon: config.epsilon,
+            l2: opts.l2,
+        };
+        let mut sol = dual.solve(reps.eta, &opts);
+        sol.iterations += reps.iterations;
+        sol
+    };
+    // Residual in feature units, whatever β is.
+    let residual = {
+        let w = nalgebra::DVector::from_column_slice(&sol.weights);
+        let phi_w = setup.phi.transpose() * &w;
+        let nu = nalgebra::DVector::from_column_slice(&sol.nu);
+        let b: Vec<f64> = (-(&setup.g * &nu))
+            .iter()
+            .zip(&setup.log_w)
+            .map(|(b, l)| b + l)
+            .collect();
+        let lse = crate::dual::log_sum_exp(&b);
+        let p = nalgebra::DVector::from_iterator(b.len(), b.iter().map(|v| (v - lse).exp()));
+        (phi_w - setup.g.transpose() * p).amax()
+    };
+    report.eta = Some(sol.eta * s);
+    report.mu = sol.nu.iter().map(|v| v * config.beta).collect();
+    report.kl = sol.kl;
+    report.feature_residual = Some(residual);
+    report.solver_iterations = sol.iterations;
+    report.solver_status = sol.status;
+    report.notes.extend(sol.notes);
+    let new = refit(
+        dist,
+        batch.thetas,
+        &sol.weights,
+        &config.covariance_floor,
+        &mut report,
+    )?;
+    Ok(EmpoweredUpdate {
+        distribution: new,
+        report,
+        features: setup.features,
+    })
+}
+
+/// Empowered Skills behind ask/tell.
+///
+/// ```
+/// use empowered::{Batch, EmpoweredConfig, EmpoweredSkills, Gaussian, SearchAlgorithm};
+/// use empowered::outcome::{BoxRegion, OutcomeSpace};
+/// let space = OutcomeSpace::Continuous(BoxRegion::new(vec![-1.0; 2], vec![1.0; 2]).unwrap());
+/// let cfg = EmpoweredConfig { beta: 0.5, ..Default::default() };
+/// let mut es = EmpoweredSkills::new(Gaussian::isotropic(vec![0.0; 2], 0.1).unwrap(), space, cfg).unwrap();
+/// let thetas = es.ask();
+/// let rewards: Vec<f64> = thetas.iter().map(|t| -t[0] * t[0]).collect();
+/// let report = es.tell(&Batch::with_outcomes(&thetas, &rewards, &thetas)).unwrap();
+/// assert_eq!(report.algorithm, "empowered");
+/// ```
+#[derive(Debug, Clone)]
+pub struct EmpoweredSkills {
+    config: EmpoweredConfig,
+    space: OutcomeSpace,
+    dist: Gaussian,
+    iteration: usize,
+    last_features: Option<RbfFeatures>,
+}
+
+impl EmpoweredSkills {
+    /// Starts from `initial` on an outcome space with validated hyper-parameters.
+    pub fn new(
+        initial: Gaussian,
+        space: OutcomeSpace,
+        config: EmpoweredConfig,
+    ) -> Result<Self, Error> {
+        config.validate()?;
+        if let OutcomeSpace::Finite { categories } = space {
+            if categories < 2 {
+                return Err(Error::param(
+                    "categories",
+                    categories as f64,
+                    "a finite outcome space needs at least 2 categories",
+                ));
+            }
+        }
+        Ok(EmpoweredSkills {
+            config,
+            space,
+            dist: initial,
+            iteration: 0,
+            last_features: None,
+        })
+    }
+
+    /// The hyper-parameters.
+    pub fn config(&self) -> &EmpoweredConfig {
+        &self.config
+    }
+
+    /// The outcome space.
+    pub fn outcome_space(&self) -> &OutcomeSpace {
+        &self.space
+    }
+
+    /// The RBF features of the last update.
+    pub fn last_features(&self) -> Option<&RbfFeatures> {
+        self.last_features.as_ref()
+    }
+}
+
+impl SearchAlgorithm for EmpoweredSkills {
+    fn name(&self) -> &'static str {
+        "empowered"
+    }
+    fn dim(&self) -> usize {
+        self.dist.dim()
+    }
+    fn population_size(&self) -> usize {
+        self.config.population_size
+    }
+    fn iteration(&self) -> usize {
+        self.iteration
+    }
+    fn distribution(&self) -> &Gaussian {
+        &self.dist
+    }
+    fn ask(&mut self) -> Vec<Vec<f64>> {
+        sample_population(
+            &self.dist,
+            self.config.population_size,
+            self.config.seed,
+            self.iteration,
+        )
+    }
+    fn tell(&mut self, batch: &Batch<'_>) -> Result<UpdateReport, Error> {
+        let up = empowered_update(&self.dist, batch, &self.config, &self.space, self.iteration)?;
+        self.dist = up.distribution;
+        self.last_features = up.features;
+        self.iteration += 1;
+        Ok(up.report)
+    }
+}

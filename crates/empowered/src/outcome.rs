@@ -1,0 +1,496 @@
+//! Outcome spaces, RBF features and the quadrature of the outcome integral.
+//!
+//! The Empowered Skills dual needs two feature matrices: Φ, the features of the N sample
+//! outcomes (N×k), and G, the features at the M nodes of a quadrature rule over the
+//! outcome region, with log-weights `log_w` (M), so that
+//! ∫_O f(φ(o)) do ≈ Σ_m exp(log_w_m) f(G_m). For finite outcomes G is the identity and
+//! the "integral" is the sum over categories.
+
+use nalgebra::DMatrix;
+use rand::seq::index::sample as sample_indices;
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{check_finite, check_len, Error};
+
+/// A bounded, axis-aligned outcome region.
+///
+/// ```
+/// use empowered::outcome::BoxRegion;
+/// let b = BoxRegion::new(vec![-1.0, 0.0], vec![1.0, 2.0]).unwrap();
+/// assert_eq!(b.volume(), 4.0);
+/// assert!(BoxRegion::new(vec![1.0], vec![0.0]).is_err());
+/// ```
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "BoxRepr", into = "BoxRepr")]
+pub struct BoxRegion {
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BoxRepr {
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+}
+
+impl TryFrom<BoxRepr> for BoxRegion {
+    type Error = Error;
+    fn try_from(r: BoxRepr) -> Result<Self, Error> {
+        BoxRegion::new(r.lower, r.upper)
+    }
+}
+
+impl From<BoxRegion> for BoxRepr {
+    fn from(b: BoxRegion) -> Self {
+        BoxRepr {
+            lower: b.lower,
+            upper: b.upper,
+        }
+    }
+}
+
+impl BoxRegion {
+    /// A box with `lower[i] < upper[i]` for every dimension.
+    pub fn new(lower: Vec<f64>, upper: Vec<f64>) -> Result<Self, Error> {
+        if lower.is_empty() {
+            return Err(Error::InvalidRegion(
+                "the outcome box has no dimensions".into(),
+            ));
+        }
+        check_len("outcome box upper corner", lower.len(), upper.len())?;
+        check_finite("outcome box lower corner", &lower)?;
+        check_finite("outcome box upper corner", &upper)?;
+        for (i, (l, u)) in lower.iter().zip(&upper).enumerate() {
+            if !(l < u) {
+                return Err(Error::InvalidRegion(format!(
+                    "dimension {i} is empty or inverted: lower {l} must be below upper {u}"
+                )));
+            }
+        }
+        Ok(BoxRegion { lower, upper })
+    }
+
+    /// Number of dimensions.
+    pub fn dim(&self) -> usize {
+        self.lower.len()
+    }
+
+    /// Lower corner.
+    pub fn lower(&self) -> &[f64] {
+        &self.lower
+    }
+
+    /// Upper corner.
+    pub fn upper(&self) -> &[f64] {
+        &self.upper
+    }
+
+    /// The box's volume.
+    pub fn volume(&self) -> f64 {
+        self.lower
+            .iter()
+            .zip(&self.upper)
+            .map(|(l, u)| u - l)
+            .product()
+    }
+
+    /// Clamps `o` into the box; returns whether anything moved.
+    pub fn clamp(&self, o: &mut [f64]) -> bool {
+        let mut moved = false;
+        for ((x, l), u) in o.iter_mut().zip(&self.lower).zip(&self.upper) {
+            let c = x.clamp(*l, *u);
+            if c != *x {
+                moved = true;
+                *x = c;
+            }
+        }
+        moved
+    }
+}
+
+/// Gaussian RBF features φ_i(o) = exp(−‖o − c_i‖² / (2 w_i²)).
+///
+/// ```
+/// use empowered::outcome::RbfFeatures;
+/// let f = RbfFeatures::new(vec![vec![0.0, 0.0]], vec![1.0]).unwrap();
+/// let mut out = [0.0];
+/// f.eval(&[1.0, 0.0], &mut out);
+/// assert!((out[0] - (-0.5f64).exp()).abs() < 1e-15);
+/// ```
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RbfFeatures {
+    centers: Vec<Vec<f64>>,
+    widths: Vec<f64>,
+}
+
+impl RbfFeatures {
+    /// Features with the given centres and widths (all widths > 0).
+    pub fn new(centers: Vec<Vec<f64>>, widths: Vec<f64>) -> Result<Self, Error> {
+        if centers.is_empty() {
+            return Err(Error::InvalidInput(
+                "at least one RBF centre is needed".into(),
+            ));
+        }
+        check_len("RBF widths", centers.len(), widths.len())?;
+        let d = centers[0].len();
+        for (i, c) in centers.iter().enumerate() {
+            check_len(&format!("RBF centre {i}"), d, c.len())?;
+            check_finite(&format!("RBF centre {i}"), c)?;
+        }
+        if let Some(i) = widths.iter().position(|w| !(*w > 0.0) || !w.is_finite()) {
+            return Err(Error::InvalidInput(format!(
+                "RBF width {i} is {}; widths must be positive and finite",
+                widths[i]
+            )));
+        }
+        Ok(RbfFeatures { centers, widths })
+    }
+
+    /// The thesis's choice (4.2.2): `k` centres drawn without replacement from the
+    /// outcomes, each with width² = median_j ‖o_j − c_i‖², floored at `min_width²`.
+    ///
+    /// Centres that coincide (collapsed outcomes) are merged, so Φ never has duplicate
+    /// columns; the floor keeps widths resolvable by the quadrature grid.
+    pub fn from_outcomes<R: Rng + ?Sized>(
+        outcomes: &[Vec<f64>],
+        k: usize,
+        min_width: f64,
+        rng: &mut R,
+    ) -> Result<Self, Error> {
+        if outcomes.is_empty() || k == 0 {
+            return Err(Error::InvalidInput(
+                "RBF centres need at least one outcome and k ≥ 1".into(),
+            ));
+        }
+        let picked = sample_indices(rng, outcomes.len(), k.min(outcomes.len()));
+        let mut centers: Vec<Vec<f64>> = Vec::new();
+        // Keep the draw order (it is seeded) but drop exact duplicates.
+        for i in picked.iter() {
+            let c = &outcomes[i];
+            let dup = centers.iter().any(|e| {
+                e.iter()
+                    .zip(c)
+                    .all(|(a, b)| (a - b).abs() <= 1e-12 * (1.0 + a.abs()))
+            });
+            if !dup {
+                centers.push(c.clone());
+            }
+        }
+        let mut d2 = vec![0.0; outcomes.len()];
+        let widths = centers
+            .iter()
+            .map(|c| {
+                for (slot, o) in d2.iter_mut().zip(outcomes) {
+                    *slot = sq_dist(o, c);
+                }
+                let med = median(&mut d2);
+                med.sqrt().max(min_width)
+            })
+            .collect();
+        RbfFeatures::new(centers, widths)
+    }
+
+    /// Number of features k.
+    pub fn len(&self) -> usize {
+        self.centers.len()
+    }
+
+    /// Whether there are no features (never true for a constructed value).
+    pub fn is_empty(&self) -> bool {
+        self.centers.is_empty()
+    }
+
+    /// Outcome dimension.
+    pub fn dim(&self) -> usize {
+        self.centers[0].len()
+    }
+
+    /// The centres.
+    pub fn centers(&self) -> &[Vec<f64>] {
+        &self.centers
+    }
+
+    /// The widths w_i.
+    pub fn widths(&self) -> &[f64] {
+        &self.widths
+    }
+
+    /// Writes φ(o) into `out` (length k).
+    pub fn eval(&self, o: &[f64], out: &mut [f64]) {
+        for ((slot, c), w) in out.iter_mut().zip(&self.centers).zip(&self.widths) {
+            *slot = (-sq_dist(o, c) / (2.0 * w * w)).exp();
+        }
+    }
+
+    /// The N×k feature matrix of a set of points.
+    pub fn matrix(&self, points: &[Vec<f64>]) -> DMatrix<f64> {
+        let k = self.len();
+        let mut m = DMatrix::zeros(points.len(), k);
+        let mut row = vec![0.0; k];
+        for (i, p) in points.iter().enumerate() {
+            self.eval(p, &mut row);
+            for j in 0..k {
+                m[(i, j)] = row[j];
+            }
+        }
+        m
+    }
+}
+
+fn sq_dist(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum()
+}
+
+fn median(xs: &mut [f64]) -> f64 {
+    xs.sort_by(|a, b| a.total_cmp(b));
+    let n = xs.len();
+    if n % 2 == 1 {
+        xs[n / 2]
+    } else {
+        0.5 * (xs[n / 2 - 1] + xs[n / 2])
+    }
+}
+
+/// How the outcome integral is computed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct QuadratureConfig {
+    /// Midpoint-grid resolution per dimension, used for d ≤ 3 (default 64).
+    pub grid_points_per_dim: usize,
+    /// Number of scrambled Sobol points for d > 3 (default 8192).
+    pub sobol_points: usize,
+}
+
+impl Default for QuadratureConfig {
+    fn default() -> Self {
+        QuadratureConfig {
+            grid_points_per_dim: 64,
+            sobol_points: 8192,
+        }
+    }
+}
+
+impl QuadratureConfig {
+    /// Checks the resolution.
+    pub fn validate(&self) -> Result<(), Error> {
+        if self.grid_points_per_dim < 2 || self.grid_points_per_dim > 4096 {
+            return Err(Error::param(
+                "grid_points_per_dim",
+                self.grid_points_per_dim as f64,
+                "must be between 2 and 4096",
+            ));
+        }
+        if self.sobol_points < 16 {
+            return Err(Error::param(
+                "sobol_points",
+                self.sobol_points as f64,
+                "must be at least 16",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Quadrature nodes with equal weights over a box.
+#[derive(Debug, Clone)]
+pub struct Quadrature {
+    /// Nodes, one outcome-space point each.
+    pub nodes: Vec<Vec<f64>>,
+    /// ln(volume / M), the log-weight of each node.
+    pub log_weight: f64,
+    /// Cell size per dimension for grids (the finest length scale it resolves).
+    pub resolution: Vec<f64>,
+    grid: Option<usize>,
+}
+
+impl Quadrature {
+    /// The midpoint tensor grid for d ≤ 3, scrambled Sobol points above.
+    pub fn for_region(region: &BoxRegion, config: &QuadratureConfig, seed: u32) -> Self {
+        let d = region.dim();
+        let sides: Vec<f64> = (0..d).map(|i| region.upper[i] - region.lower[i]).collect();
+        if d <= 3 {
+            let n = config.grid_points_per_dim;
+            let m = n.pow(d as u32);
+            let mut nodes = Vec::with_capacity(m);
+            for idx in 0..m {
+                let mut rem = idx;
+                let mut p = vec![0.0; d];
+                // Last dimension varies fastest.
+                for j in (0..d).rev() {
+                    let t = rem % n;
+                    rem /= n;
+                    p[j] = region.lower[j] + (t as f64 + 0.5) * sides[j] / n as f64;
+                }
+                nodes.push(p);
+            }
+            Quadrature {
+                log_weight: (region.volume() / m as f64).ln(),
+                resolution: sides.iter().map(|s| s / n as f64).collect(),
+                nodes,
+                grid: Some(n),
+            }
+        } else {
+            let m = config.sobol_points;
+            let nodes: Vec<Vec<f64>> = (0..m as u32)
+                .map(|i| {
+                    (0..d)
+                        .map(|j| {
+                            let u = sobol_burley::sample(i, j as u32, seed) as f64;
+                            region.lower[j] + u * sides[j]
+                        })
+                        .collect()
+                })
+                .collect();
+            let h = (region.volume() / m as f64).powf(1.0 / d as f64);
+            Quadrature {
+                log_weight: (region.volume() / m as f64).ln(),
+                resolution: vec![h; d],
+                nodes,
+                grid: None,
+            }
+        }
+    }
+
+    /// The M×k feature matrix at the nodes. On a tensor grid Gaussian RBFs factorise
+    /// over dimensions, so it costs M·k·d multiplications and only n·k·d exponentials.
+    pub fn feature_matrix(&self, f: &RbfFeatures) -> DMatrix<f64> {
+        let k = f.len();
+        let m = self.nodes.len();
+        match self.grid {
+            Some(n) => {
+                let d = f.dim();
+                // factors[j][t*k + i] = exp(−(x_t^j − c_ij)²/(2w_i²))
+                let factors: Vec<Vec<f64>> = (0..d)
+                    .map(|j| {
+                        let mut v = vec![0.0; n * k];
+                        for t in 0..n {
+                            let x = self.nodes[index_with_coord(t, j, d, n)][j];
+                            for i in 0..k {
+                                let dx = x - f.centers[i][j];
+                                v[t * k + i] = (-dx * dx / (2.0 * f.widths[i] * f.widths[i])).exp();
+                            }
+                        }
+                        v
+                    })
+                    .collect();
+                let mut g = DMatrix::zeros(m, k);
+                for idx in 0..m {
+                    let mut rem = idx;
+                    let mut coords = [0usize; 3];
+                    for j in (0..d).rev() {
+                        coords[j] = rem % n;
+                        rem /= n;
+                    }
+                    for i in 0..k {
+                        let mut v = 1.0;
+                        for (j, fj) in factors.iter().enumerate() {
+                            v *= fj[coords[j] * k + i];
+                        }
+                        g[(idx, i)] = v;
+                    }
+                }
+                g
+            }
+            None => f.matrix(&self.nodes),
+        }
+    }
+}
+
+/// The flat index of the grid node whose coordinate `j` is the `t`-th value and whose
+/// other coordinates are the first.
+fn index_with_coord(t: usize, j: usize, d: usize, n: usize) -> usize {
+    t * n.pow((d - 1 - j) as u32)
+}
+
+/// The outcome space an Empowered Skills update works on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OutcomeSpace {
+    /// Continuous outcomes in a bounded box, with RBF feature matching.
+    Continuous(BoxRegion),
+    /// Finite outcomes: `categories` labels 0..categories, one-hot features.
+    Finite {
+        /// Number of categories.
+        categories: usize,
+    },
+}
+
+impl OutcomeSpace {
+    /// The length of one outcome vector (1 for finite outcomes: the category index).
+    pub fn outcome_dim(&self) -> usize {
+        match self {
+            OutcomeSpace::Continuous(b) => b.dim(),
+            OutcomeSpace::Finite { .. } => 1,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::stream;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn separable_grid_features_match_direct_evaluation() {
+        for d in 1..=3 {
+            let region = BoxRegion::new(vec![-1.0; d], vec![2.0; d]).unwrap();
+            let q = Quadrature::for_region(
+                &region,
+                &QuadratureConfig {
+                    grid_points_per_dim: 7,
+                    ..Default::default()
+                },
+                0,
+            );
+            let centers: Vec<Vec<f64>> = (0..4).map(|i| vec![0.3 * i as f64 - 0.5; d]).collect();
+            let f = RbfFeatures::new(centers, vec![0.4, 0.7, 1.1, 0.2]).unwrap();
+            let fast = q.feature_matrix(&f);
+            let slow = f.matrix(&q.nodes);
+            assert_relative_eq!(fast, slow, epsilon = 1e-14);
+        }
+    }
+
+    #[test]
+    fn grid_integrates_a_gaussian_bump() {
+        let region = BoxRegion::new(vec![-5.0, -5.0], vec![5.0, 5.0]).unwrap();
+        let q = Quadrature::for_region(&region, &QuadratureConfig::default(), 0);
+        let f = RbfFeatures::new(vec![vec![0.5, -0.2]], vec![0.8]).unwrap();
+        let g = q.feature_matrix(&f);
+        let integral: f64 = g.iter().map(|v| v * q.log_weight.exp()).sum();
+        let exact = 2.0 * std::f64::consts::PI * 0.8 * 0.8;
+        assert_relative_eq!(integral, exact, max_relative = 1e-4);
+    }
+
+    #[test]
+    fn sobol_integrates_a_bump_in_4d() {
+        let region = BoxRegion::new(vec![-4.0; 4], vec![4.0; 4]).unwrap();
+        let q = Quadrature::for_region(&region, &QuadratureConfig::default(), 7);
+        let f = RbfFeatures::new(vec![vec![0.0; 4]], vec![1.0]).unwrap();
+        let g = q.feature_matrix(&f);
+        let integral: f64 = g.iter().map(|v| v * q.log_weight.exp()).sum();
+        let exact = (2.0 * std::f64::consts::PI).powi(2);
+        assert_relative_eq!(integral, exact, max_relative = 0.02);
+    }
+
+    #[test]
+    fn centres_from_collapsed_outcomes_are_merged_and_floored() {
+        let outcomes = vec![vec![0.1, 0.1]; 30];
+        let f = RbfFeatures::from_outcomes(&outcomes, 20, 0.05, &mut stream(0, &[])).unwrap();
+        assert_eq!(f.len(), 1);
+        assert_eq!(f.widths()[0], 0.05);
+    }
+
+    #[test]
+    fn median_width_rule() {
+        let outcomes = vec![vec![0.0], vec![1.0], vec![3.0]];
+        let f = RbfFeatures::from_outcomes(&outcomes, 3, 1e-9, &mut stream(0, &[])).unwrap();
+        for (c, w) in f.centers().iter().zip(f.widths()) {
+            let mut d2: Vec<f64> = outcomes.iter().map(|o| (o[0] - c[0]).powi(2)).collect();
+            d2.sort_by(|a, b| a.total_cmp(b));
+            assert_relative_eq!(*w, d2[1].sqrt(), epsilon = 1e-12);
+        }
+    }
+}
