@@ -2,6 +2,8 @@
 //! 9-DoF robot table tennis. This crate knows no learning algorithm: a task maps a
 //! parameter vector to a reward and an outcome through the [`Task`] trait.
 
+pub mod dmp;
 pub mod task;
 
+pub use dmp::{Dmp, DmpConfig, DmpError};
 pub use task::{check_theta, OutcomeRegion, Rollout, Task, TaskError};
