@@ -3,7 +3,9 @@
 //! parameter vector to a reward and an outcome through the [`Task`] trait.
 
 pub mod dmp;
+pub mod reaching;
 pub mod task;
 
 pub use dmp::{Dmp, DmpConfig, DmpError};
+pub use reaching::{ReachingConfig, ReachingTask, ReachingTrace};
 pub use task::{check_theta, OutcomeRegion, Rollout, Task, TaskError};
