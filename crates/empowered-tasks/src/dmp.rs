@@ -10,9 +10,11 @@
 //! z(t)   = exp(−τ·α_z·t),                   α_z = 2/(τ·T), so z(T) = e^−2
 //! ```
 //!
-//! With ġ = 0 this is the classic point-attractor DMP of the thesis. The error
+//! With ġ = 0 this is the classic point-attractor DMP of the thesis. For τ = 1 the error
 //! `y − g_m` obeys a critically damped spring (α_y = 4β_y), so with f = 0 the primitive
-//! ends at (g, ġ).
+//! ends at (g, ġ) once the spring has settled (T ≳ 2 s at α_y = 25). The time grid and
+//! z(T) are fixed, so τ ≠ 1 only rescales the gains, and then ẏ settles to τ·ġ rather
+//! than ġ; the tasks use τ = 1.
 //!
 //! The phase is evaluated in closed form and the normalised, phase-weighted basis
 //! `z·ψ_k/Σψ` is precomputed once per [`Dmp`], so a rollout is one dot product of length
