@@ -175,9 +175,10 @@ pub struct ReachingTrace {
     pub middle_joint: [f64; 2],
     /// Joint angles q after the last step.
     pub final_angles: Vec<f64>,
-    /// Tip-to-target distance d after the last step.
+    /// Tip-to-target distance d after the last step (NaN after a failed rollout, whose
+    /// joint positions show the start posture).
     pub distance: f64,
-    /// Σ_t u_tᵀu_t over the rollout.
+    /// Σ_t u_tᵀu_t over the rollout (possibly non-finite after a failed rollout).
     pub action_cost: f64,
     /// Joint angles at every step (`n_steps + 1` rows of `n_links`) when
     /// `record_joint_trajectory` is set.
