@@ -67,8 +67,14 @@ pub struct SolverOptions {
     pub eta_min: f64,
     /// Upper bound on η in standardised units.
     pub eta_max: f64,
-    /// Tolerance on |∂g/∂η| = |ε − KL| and on the feature residual.
+    /// Tolerance on |∂g/∂η| = |ε − KL|, relative to max(ε, 1).
     pub tolerance: f64,
+    /// Tolerance on the feature residual of the free multipliers (features lie in
+    /// [0, 1]; the default 1e-5 is far below the sampling noise of a 50-sample batch).
+    pub feature_tolerance: f64,
+    /// Tolerance on |ε − KL| in the joint (η, ν) solve, relative to max(ε, 1). A KL
+    /// above ε is always repaired afterwards by bisection on η.
+    pub joint_kl_tolerance: f64,
 }
 
 impl Default for SolverOptions {
@@ -80,6 +86,8 @@ impl Default for SolverOptions {
             eta_min: 1e-8,
             eta_max: 1e8,
             tolerance: 1e-9,
+            feature_tolerance: 1e-5,
+            joint_kl_tolerance: 1e-6,
         }
     }
 }
@@ -105,6 +113,8 @@ pub struct DualSolution {
     pub notes: Vec<String>,
     /// The dual value at the solution.
     pub value: f64,
+    /// Per Newton iteration: (dual value, max feature residual, |∂g/∂η|, LM trials).
+    pub history: Vec<(f64, f64, f64, usize)>,
 }
 
 /// The episodic REPS dual g(η) = ηε + η ln((1/N) Σ exp(r'_i/η)).
@@ -192,6 +202,7 @@ pub fn solve_reps(r: &[f64], epsilon: f64, opts: &SolverOptions) -> DualSolution
             status: SolverStatus::BoundHit,
             notes,
             value,
+            history: Vec::new(),
         };
     }
     let mut t: f64 = 0.0;
@@ -260,18 +271,20 @@ pub fn solve_reps(r: &[f64], epsilon: f64, opts: &SolverOptions) -> DualSolution
         status,
         notes,
         value,
+        history: Vec::new(),
     }
 }
 
 /// The Empowered Skills dual on samples: features Φ (N×k) of the sample outcomes, the
-/// quadrature rule (G: M×k, ln w: M) and the standardised rewards.
+/// quadrature rule (Gᵀ: k×M, ln w: M) and the standardised rewards.
 pub struct EmpoweredDual<'a> {
     /// Standardised rewards r'.
     pub r: &'a [f64],
     /// Sample features Φ (N×k).
     pub phi: &'a DMatrix<f64>,
-    /// Quadrature-node features G (M×k).
-    pub g: &'a DMatrix<f64>,
+    /// Quadrature-node features, transposed: Gᵀ (k×M), one column per node, so that
+    /// each node's features are contiguous.
+    pub gt: &'a DMatrix<f64>,
     /// Quadrature log-weights (M).
     pub log_w: &'a [f64],
     /// β' = β/s.
@@ -329,10 +342,20 @@ impl EmpoweredDual<'_> {
         let lse_a = softmax_into(&a, &mut w);
         let mean_a: f64 = w.iter().zip(&a).map(|(w, a)| w * a).sum();
         let nu_v = DVector::from_column_slice(nu);
-        let b_vec = -(self.g * &nu_v);
-        let b: Vec<f64> = b_vec.iter().zip(self.log_w).map(|(b, lw)| b + lw).collect();
-        let mut p = vec![0.0; b.len()];
+        let m_nodes = self.gt.ncols();
+        let gt = self.gt.as_slice();
+        let b: Vec<f64> = (0..m_nodes)
+            .map(|m| {
+                let col = &gt[m * k..(m + 1) * k];
+                self.log_w[m] - col.iter().zip(nu).map(|(g, v)| g * v).sum::<f64>()
+            })
+            .collect();
+        let mut p = vec![0.0; m_nodes];
         let lse_b = softmax_into(&b, &mut p);
+        // Nodes whose probability is below 1e-17 of the largest contribute less than
+        // M·1e-17 to any expectation: skip them (p̂ is often very peaked).
+        let p_max = p.iter().cloned().fold(0.0, f64::max);
+        let significant: Vec<usize> = (0..m_nodes).filter(|&m| p[m] > 1e-17 * p_max).collect();
         let ln_n = (n as f64).ln();
         let value = eta * self.epsilon
             + eta * (lse_a - ln_n)
@@ -340,9 +363,14 @@ impl EmpoweredDual<'_> {
             + 0.5 * self.beta * self.l2 * nu_v.norm_squared();
         let d_eta = self.epsilon + lse_a - ln_n - mean_a;
         let wv = DVector::from_column_slice(&w);
-        let pv = DVector::from_column_slice(&p);
         let phi_w = self.phi.transpose() * &wv;
-        let g_p = self.g.transpose() * &pv;
+        let mut g_p = DVector::zeros(k);
+        for &m in &significant {
+            let col = &gt[m * k..(m + 1) * k];
+            for j in 0..k {
+                g_p[j] += p[m] * col[j];
+            }
+        }
         let residual = &phi_w - &g_p;
         let mut grad = DVector::zeros(k + 1);
         grad[0] = eta * d_eta;
@@ -361,16 +389,17 @@ impl EmpoweredDual<'_> {
                 }
             }
             let mut h = (bm.transpose() * &bm) / eta;
-            // Outcome part: β' Cov_p̂(φ) (+ β'λ I) in the ν block.
-            let m = p.len();
-            let mut gs = DMatrix::zeros(m, k);
-            for r in 0..m {
-                let sp = p[r].sqrt();
+            // Outcome part: β' Cov_p̂(φ) (+ β'λ I) in the ν block, as one k×S·S×k product
+            // over the significant nodes (SIMD gemm).
+            let mut dev = DMatrix::zeros(k, significant.len());
+            for (c, &m) in significant.iter().enumerate() {
+                let col = &gt[m * k..(m + 1) * k];
+                let sp = p[m].sqrt();
                 for j in 0..k {
-                    gs[(r, j)] = (self.g[(r, j)] - g_p[j]) * sp;
+                    dev[(j, c)] = (col[j] - g_p[j]) * sp;
                 }
             }
-            let cov = gs.transpose() * gs;
+            let cov = &dev * dev.transpose();
             for i in 0..k {
                 for j in 0..k {
                     h[(i + 1, j + 1)] += self.beta * cov[(i, j)];
@@ -415,101 +444,138 @@ impl EmpoweredDual<'_> {
         let mut iterations = 0;
         let mut converged = false;
         let mut ev = self.eval(&x, true);
+        // Levenberg–Marquardt damping with a trust-region style update: RBF features are
+        // nearly collinear, so the Hessian has flat directions in which a plain Newton
+        // step would jump far out; the damping keeps steps where the model is trusted.
+        let mut lambda: Option<f64> = None;
+        let mut stalled = 0;
+        let mut history = Vec::new();
         for _ in 0..opts.max_iterations {
             iterations += 1;
-            let feat_ok = ev
-                .residual
-                .iter()
-                .zip(&x[1..])
-                .all(|(r, _)| r.abs() <= opts.tolerance * 10.0)
-                || self.beta == 0.0;
             // Variables at a bound whose gradient pushes outwards are held fixed.
             let active: Vec<bool> = (0..=k)
                 .map(|i| {
-                    let at_lo = x[i] <= lower[i] + 1e-12 && ev.grad[i] > 0.0;
-                    let at_hi = x[i] >= upper[i] - 1e-12 && ev.grad[i] < 0.0;
+                    let at_lo =
+                        x[i] <= lower[i] + 1e-12 * (1.0 + lower[i].abs()) && ev.grad[i] > 0.0;
+                    let at_hi =
+                        x[i] >= upper[i] - 1e-12 * (1.0 + upper[i].abs()) && ev.grad[i] < 0.0;
                     at_lo || at_hi
                 })
                 .collect();
-            let free_res_ok =
-                (0..k).all(|j| active[j + 1] || ev.residual[j].abs() <= opts.tolerance * 10.0);
-            let eta_ok = active[0] || ev.d_eta.abs() <= opts.tolerance * self.epsilon.max(1.0);
-            if eta_ok && (feat_ok || free_res_ok) {
+            let res_ok =
+                (0..k).all(|j| active[j + 1] || ev.residual[j].abs() <= opts.feature_tolerance);
+            let eta_ok =
+                active[0] || ev.d_eta.abs() <= opts.joint_kl_tolerance * self.epsilon.max(1.0);
+            if eta_ok && (res_ok || self.beta == 0.0) {
                 converged = true;
                 break;
             }
-            let h = ev
-                .hessian
-                .take()
-                .unwrap_or_else(|| self.eval(&x, true).hessian.unwrap());
-            let free: Vec<usize> = (0..=k).filter(|&i| !active[i]).collect();
-            let nf = free.len();
-            let mut hf = DMatrix::zeros(nf, nf);
-            let mut gf = DVector::zeros(nf);
-            for (a, &i) in free.iter().enumerate() {
-                gf[a] = ev.grad[i];
-                for (b, &j) in free.iter().enumerate() {
-                    hf[(a, b)] = h[(i, j)];
-                }
-            }
-            let scale = hf
-                .diagonal()
-                .iter()
-                .cloned()
-                .fold(0.0, f64::max)
-                .max(1e-300);
-            let mut damping = 1e-12 * scale;
-            let step_free = loop {
-                let mut hd = hf.clone();
-                for a in 0..nf {
-                    hd[(a, a)] += damping;
-                }
-                if let Some(ch) = hd.cholesky() {
-                    let s = ch.solve(&(-&gf));
-                    if s.iter().all(|v| v.is_finite()) {
-                        break s;
+            let h = match ev.hessian.take() {
+                Some(h) => h,
+                None => self
+                    .eval(&x, true)
+                    .hessian
+                    .unwrap_or_else(|| DMatrix::identity(k + 1, k + 1)),
+            };
+            let mut active = active;
+            let scale_all = (0..=k).map(|i| h[(i, i)]).fold(0.0, f64::max).max(1e-300);
+            let mut lam = lambda.unwrap_or(1e-6 * scale_all).max(1e-14 * scale_all);
+            let mut accepted = false;
+            let mut nf;
+            let mut trials = 0;
+            for _ in 0..40 {
+                trials += 1;
+                // Two-metric projection: a variable sitting on its bound whose step points
+                // outwards joins the active set, and the step is recomputed without it.
+                let mut solved = None;
+                for _ in 0..=k {
+                    let free: Vec<usize> = (0..=k).filter(|&i| !active[i]).collect();
+                    let n_free = free.len();
+                    let mut hd = DMatrix::zeros(n_free, n_free);
+                    let mut gf = DVector::zeros(n_free);
+                    for (a, &i) in free.iter().enumerate() {
+                        gf[a] = ev.grad[i];
+                        for (b, &j) in free.iter().enumerate() {
+                            hd[(a, b)] = h[(i, j)];
+                        }
+                        hd[(a, a)] += lam;
+                    }
+                    let Some(ch) = hd.clone().cholesky() else {
+                        break;
+                    };
+                    let step = ch.solve(&(-&gf));
+                    let mut grew = false;
+                    for (a, &i) in free.iter().enumerate() {
+                        let on_lo = x[i] <= lower[i] + 1e-12 * (1.0 + lower[i].abs());
+                        let on_hi = x[i] >= upper[i] - 1e-12 * (1.0 + upper[i].abs());
+                        if (on_lo && step[a] < 0.0) || (on_hi && step[a] > 0.0) {
+                            active[i] = true;
+                            grew = true;
+                        }
+                    }
+                    if !grew {
+                        solved = Some((free, step, gf, hd));
+                        break;
                     }
                 }
-                damping = (damping * 100.0).max(1e-10 * scale);
-                if damping > 1e6 * scale {
-                    break -&gf / scale;
+                let Some((free, step, gf, hd)) = solved else {
+                    lam *= 10.0;
+                    continue;
+                };
+                nf = free.len();
+                let mut xn = x.clone();
+                for (a, &i) in free.iter().enumerate() {
+                    xn[i] += step[a];
                 }
-            };
-            let mut dir = vec![0.0; k + 1];
-            for (a, &i) in free.iter().enumerate() {
-                dir[i] = step_free[a];
-            }
-            // Keep a single step from moving ln η wildly.
-            let max_dt = dir[0].abs();
-            let pre = if max_dt > 3.0 { 3.0 / max_dt } else { 1.0 };
-            let mut s = pre;
-            let mut accepted = None;
-            for _ in 0..60 {
-                let mut xn: Vec<f64> = x.iter().zip(&dir).map(|(x, d)| x + s * d).collect();
                 project(&mut xn);
-                let decrease: f64 = (0..=k).map(|i| ev.grad[i] * (xn[i] - x[i])).sum();
-                let en = self.eval(&xn, false);
-                if en.value.is_finite()
-                    && en.value <= ev.value + 1e-4 * decrease.min(0.0) + 1e-15 * ev.value.abs()
-                {
-                    accepted = Some((xn, en));
-                    break;
+                let dx = DVector::from_iterator(nf, free.iter().map(|&i| xn[i] - x[i]));
+                let mut hf = hd;
+                for a in 0..nf {
+                    hf[(a, a)] -= lam;
                 }
-                s *= 0.5;
-            }
-            match accepted {
-                Some((xn, _)) => {
+                let predicted = -(gf.dot(&dx) + 0.5 * dx.dot(&(&hf * &dx)));
+                let en = self.eval(&xn, false);
+                let actual = ev.value - en.value;
+                let rho = if predicted > 0.0 {
+                    actual / predicted
+                } else {
+                    -1.0
+                };
+                if en.value.is_finite()
+                    && actual >= -1e-14 * ev.value.abs()
+                    && (rho > 0.1 || predicted <= 1e-15 * ev.value.abs().max(1e-300))
+                {
+                    if rho > 0.75 {
+                        lam /= 4.0;
+                    } else if rho < 0.25 {
+                        lam *= 2.0;
+                    }
                     let moved = xn
                         .iter()
                         .zip(&x)
                         .any(|(a, b)| (a - b).abs() > 1e-15 * (1.0 + b.abs()));
                     x = xn;
-                    ev = self.eval(&x, true);
-                    if !moved {
-                        break;
-                    }
+                    accepted = moved;
+                    break;
                 }
-                None => break,
+                lam *= 8.0;
+            }
+            lambda = Some(lam);
+            history.push((ev.value, ev.residual.amax(), ev.d_eta.abs(), trials));
+            let previous = ev.value;
+            ev = self.eval(&x, true);
+            if !accepted {
+                break;
+            }
+            // At a bound the remaining progress is in flat directions: stop once the dual
+            // value stalls for three steps in a row.
+            if previous - ev.value <= 1e-13 * ev.value.abs().max(1e-3) {
+                stalled += 1;
+                if stalled >= 3 {
+                    break;
+                }
+            } else {
+                stalled = 0;
             }
         }
         let bound_hit = x[1..]
@@ -534,16 +600,25 @@ impl EmpoweredDual<'_> {
         let mut w = weights_for(&c, eta);
         let mut kl = kl_to_uniform(&w);
         if kl > self.epsilon * (1.0 + 1e-9) {
+            // With ν fixed, KL(w(η)) falls monotonically in η: bisection finds the η on
+            // the bound. After a converged solve this only polishes the last digits.
             let (e, steps) = bisect_eta(&c, self.epsilon, opts.eta_min, eta * 2.0);
-            notes.push(format!(
-                "the solve ended with KL {kl:.6} > ε = {}; η re-solved by bisection with ν fixed",
-                self.epsilon
-            ));
+            if converged || bound_hit {
+                notes.push(format!(
+                    "η polished by bisection (KL was {kl:.8}, ε = {})",
+                    self.epsilon
+                ));
+            } else {
+                notes.push(format!(
+                    "the solve stopped early with KL {kl:.6} > ε = {}; η re-solved by bisection with ν fixed",
+                    self.epsilon
+                ));
+                status = SolverStatus::Fallback;
+            }
             iterations += steps;
             eta = e;
             w = weights_for(&c, eta);
             kl = kl_to_uniform(&w);
-            status = SolverStatus::Fallback;
         }
         x[0] = eta.ln();
         let fin = self.eval(&x, false);
@@ -557,6 +632,7 @@ impl EmpoweredDual<'_> {
             status,
             notes,
             value: fin.value,
+            history,
         }
     }
 }

@@ -176,7 +176,7 @@ impl EmpoweredConfig {
     }
 }
 
-/// The feature matrices of one update: Φ (N×k), G (M×k), ln w (M), and what was clamped.
+/// The feature matrices of one update: Φ (N×k), Gᵀ (k×M), ln w (M), and what was clamped.
 struct FeatureSetup {
     phi: DMatrix<f64>,
     g: DMatrix<f64>,
@@ -247,8 +247,8 @@ fn setup_features(
                 )));
             }
             let phi = features.matrix(&inside);
-            let g = quad.feature_matrix(&features);
-            let log_w = vec![quad.log_weight; g.nrows()];
+            let g = quad.feature_matrix(&features).transpose();
+            let log_w = vec![quad.log_weight; g.ncols()];
             Ok(FeatureSetup {
                 phi,
                 g,
@@ -357,7 +357,7 @@ pub fn empowered_update(
         let dual = EmpoweredDual {
             r: &r,
             phi: &setup.phi,
-            g: &setup.g,
+            gt: &setup.g,
             log_w: &setup.log_w,
             beta: beta_s,
             epsilon: config.epsilon,
@@ -372,14 +372,14 @@ pub fn empowered_update(
         let w = nalgebra::DVector::from_column_slice(&sol.weights);
         let phi_w = setup.phi.transpose() * &w;
         let nu = nalgebra::DVector::from_column_slice(&sol.nu);
-        let b: Vec<f64> = (-(&setup.g * &nu))
+        let b: Vec<f64> = (-(setup.g.transpose() * &nu))
             .iter()
             .zip(&setup.log_w)
             .map(|(b, l)| b + l)
             .collect();
         let lse = crate::dual::log_sum_exp(&b);
         let p = nalgebra::DVector::from_iterator(b.len(), b.iter().map(|v| (v - lse).exp()));
-        (phi_w - setup.g.transpose() * p).amax()
+        (phi_w - &setup.g * p).amax()
     };
     report.eta = Some(sol.eta * s);
     report.mu = sol.nu.iter().map(|v| v * config.beta).collect();

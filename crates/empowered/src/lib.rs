@@ -28,6 +28,7 @@ pub mod dual;
 pub mod empowered;
 pub mod error;
 pub mod gaussian;
+pub mod metrics;
 pub mod outcome;
 pub mod reps;
 pub mod rng;

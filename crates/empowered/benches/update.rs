@@ -1,0 +1,59 @@
+//! One REPS and one Empowered Skills update at the reference size:
+//! N = 50 samples, 30 parameters, k = 20 RBF features, 2-D outcomes, a 64×64 grid.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use empowered::outcome::{BoxRegion, OutcomeSpace};
+use empowered::rng::stream;
+use empowered::{
+    empowered_update, reps_update, sample_population, Batch, EmpoweredConfig, Gaussian, RepsConfig,
+};
+use rand::RngExt;
+
+fn batch() -> (Gaussian, Vec<Vec<f64>>, Vec<f64>, Vec<Vec<f64>>) {
+    let q = Gaussian::isotropic(vec![0.0; 30], 1.0).unwrap();
+    let thetas = sample_population(&q, 50, 3, 0);
+    let mut rng = stream(4, &[]);
+    let rewards: Vec<f64> = thetas
+        .iter()
+        .map(|t| -1e4 * t.iter().map(|v| v * v).sum::<f64>())
+        .collect();
+    let outcomes: Vec<Vec<f64>> = thetas
+        .iter()
+        .map(|t| {
+            vec![
+                (t[0] * 0.5).tanh() + 0.01 * rng.random::<f64>(),
+                (t[1] * 0.5).tanh(),
+            ]
+        })
+        .collect();
+    (q, thetas, rewards, outcomes)
+}
+
+fn bench(c: &mut Criterion) {
+    let (q, thetas, rewards, outcomes) = batch();
+    let space = OutcomeSpace::Continuous(BoxRegion::new(vec![-1.0; 2], vec![1.0; 2]).unwrap());
+    let cfg = EmpoweredConfig {
+        beta: 1e4,
+        ..Default::default()
+    };
+    let b = Batch::with_outcomes(&thetas, &rewards, &outcomes);
+    let up = empowered_update(&q, &b, &cfg, &space, 0).unwrap();
+    eprintln!(
+        "empowered: {} solver iterations, status {:?}, residual {:.2e}, kl {:.6}",
+        up.report.solver_iterations,
+        up.report.solver_status,
+        up.report.feature_residual.unwrap(),
+        up.report.kl
+    );
+    c.bench_function("empowered_update_n50_d30_k20_grid64x64", |bch| {
+        bch.iter(|| empowered_update(&q, &b, &cfg, &space, 0).unwrap())
+    });
+    let rcfg = RepsConfig::default();
+    let rb = Batch::new(&thetas, &rewards);
+    c.bench_function("reps_update_n50_d30", |bch| {
+        bch.iter(|| reps_update(&q, &rb, &rcfg, 0).unwrap())
+    });
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

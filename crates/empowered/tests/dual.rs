@@ -1,0 +1,251 @@
+//! Finite-difference checks of the duals and the KL guarantee over many random batches.
+
+use empowered::dual::{kl_to_uniform, reps_dual, solve_reps, EmpoweredDual, SolverOptions};
+use empowered::nalgebra::DMatrix;
+use empowered::outcome::{BoxRegion, Quadrature, QuadratureConfig, RbfFeatures};
+use empowered::rng::stream;
+use empowered::standardize;
+use rand::RngExt;
+
+struct Problem {
+    r: Vec<f64>,
+    phi: DMatrix<f64>,
+    g: DMatrix<f64>,
+    log_w: Vec<f64>,
+}
+
+fn problem(seed: u64, n: usize, k: usize) -> Problem {
+    problem_in(seed, n, k, (-0.6, 0.8), (-0.9, 0.3))
+}
+
+fn problem_in(seed: u64, n: usize, k: usize, xr: (f64, f64), yr: (f64, f64)) -> Problem {
+    let mut rng = stream(seed, &[]);
+    let region = BoxRegion::new(vec![-1.0, -1.0], vec![1.0, 1.0]).unwrap();
+    let outcomes: Vec<Vec<f64>> = (0..n)
+        .map(|_| vec![rng.random_range(xr.0..xr.1), rng.random_range(yr.0..yr.1)])
+        .collect();
+    let raw: Vec<f64> = (0..n)
+        .map(|_| -rng.random_range(0.0..100.0f64).powi(2))
+        .collect();
+    let (r, _) = standardize(&raw);
+    let f = RbfFeatures::from_outcomes(&outcomes, k, 0.05, &mut rng).unwrap();
+    let q = Quadrature::for_region(
+        &region,
+        &QuadratureConfig {
+            grid_points_per_dim: 24,
+            ..Default::default()
+        },
+        0,
+    );
+    let g = q.feature_matrix(&f).transpose();
+    Problem {
+        r,
+        phi: f.matrix(&outcomes),
+        log_w: vec![q.log_weight; g.ncols()],
+        g,
+    }
+}
+
+#[test]
+fn reps_dual_derivatives_match_finite_differences() {
+    let mut rng = stream(11, &[]);
+    for trial in 0..50 {
+        let n = 5 + trial;
+        let raw: Vec<f64> = (0..n).map(|_| rng.random_range(-10.0..3.0)).collect();
+        let (r, _) = standardize(&raw);
+        let eta = 10f64.powf(rng.random_range(-1.5..1.5));
+        let eps = rng.random_range(0.05..2.0);
+        let h = 1e-6 * eta;
+        let (_, dg, d2g) = reps_dual(&r, eps, eta);
+        let (gp, dgp, _) = reps_dual(&r, eps, eta + h);
+        let (gm, dgm, _) = reps_dual(&r, eps, eta - h);
+        let fd1 = (gp - gm) / (2.0 * h);
+        let fd2 = (dgp - dgm) / (2.0 * h);
+        assert!(
+            (fd1 - dg).abs() <= 1e-6 * (1.0 + dg.abs()),
+            "trial {trial}: {fd1} vs {dg}"
+        );
+        assert!(
+            (fd2 - d2g).abs() <= 1e-4 * (1.0 + d2g.abs()),
+            "trial {trial}: {fd2} vs {d2g}"
+        );
+    }
+}
+
+#[test]
+fn empowered_dual_gradient_and_hessian_match_finite_differences() {
+    let mut rng = stream(12, &[]);
+    for trial in 0..25 {
+        let p = problem(100 + trial, 30, 8);
+        let beta = 10f64.powf(rng.random_range(-2.0..1.0));
+        let dual = EmpoweredDual {
+            r: &p.r,
+            phi: &p.phi,
+            gt: &p.g,
+            log_w: &p.log_w,
+            beta,
+            epsilon: rng.random_range(0.1..1.0),
+            l2: if trial % 2 == 0 { 0.0 } else { 0.3 },
+        };
+        let k = p.phi.ncols();
+        let mut x = vec![rng.random_range(-1.5..1.5)];
+        x.extend((0..k).map(|_| rng.random_range(-3.0..3.0)));
+        let e = dual.eval(&x, true);
+        let h = e.hessian.unwrap();
+        for i in 0..=k {
+            let step = 1e-5;
+            let mut xp = x.clone();
+            let mut xm = x.clone();
+            xp[i] += step;
+            xm[i] -= step;
+            let ep = dual.eval(&xp, false);
+            let em = dual.eval(&xm, false);
+            let fd = (ep.value - em.value) / (2.0 * step);
+            assert!(
+                (fd - e.grad[i]).abs() <= 1e-6 * (1.0 + e.grad[i].abs()),
+                "trial {trial} grad[{i}]: fd {fd} vs {}",
+                e.grad[i]
+            );
+            for j in 0..=k {
+                let fdh = (ep.grad[j] - em.grad[j]) / (2.0 * step);
+                assert!(
+                    (fdh - h[(j, i)]).abs() <= 1e-5 * (1.0 + h[(j, i)].abs()),
+                    "trial {trial} H[{j},{i}]: fd {fdh} vs {}",
+                    h[(j, i)]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn every_solution_respects_the_kl_bound() {
+    let opts = SolverOptions::default();
+    let mut rng = stream(13, &[]);
+    for trial in 0..200 {
+        let p = problem(
+            1000 + trial,
+            10 + (trial as usize % 60),
+            1 + (trial as usize % 20),
+        );
+        let eps = 10f64.powf(rng.random_range(-2.0..0.5));
+        let reps = solve_reps(&p.r, eps, &opts);
+        assert!(
+            reps.kl <= eps * (1.0 + 1e-3),
+            "reps trial {trial}: {} > {eps}",
+            reps.kl
+        );
+        assert!((kl_to_uniform(&reps.weights) - reps.kl).abs() < 1e-12);
+        let beta = 10f64.powf(rng.random_range(-3.0..1.5));
+        let dual = EmpoweredDual {
+            r: &p.r,
+            phi: &p.phi,
+            gt: &p.g,
+            log_w: &p.log_w,
+            beta,
+            epsilon: eps,
+            l2: 0.0,
+        };
+        let sol = dual.solve(reps.eta, &opts);
+        assert!(
+            sol.kl <= eps * (1.0 + 1e-3),
+            "empowered trial {trial}: {} > {eps}",
+            sol.kl
+        );
+        let s: f64 = sol.weights.iter().sum();
+        assert!((s - 1.0).abs() < 1e-12 && sol.weights.iter().all(|w| w.is_finite() && *w >= 0.0));
+        assert!(sol.eta.is_finite() && sol.nu.iter().all(|v| v.is_finite()));
+    }
+}
+
+#[test]
+fn exact_matching_converges_on_spread_outcomes() {
+    let opts = SolverOptions::default();
+    for trial in 0..20 {
+        let p = problem_in(5000 + trial, 50, 20, (-1.0, 1.0), (-1.0, 1.0));
+        let reps = solve_reps(&p.r, 0.5, &opts);
+        let dual = EmpoweredDual {
+            r: &p.r,
+            phi: &p.phi,
+            gt: &p.g,
+            log_w: &p.log_w,
+            beta: 1.0,
+            epsilon: 0.5,
+            l2: 0.0,
+        };
+        let sol = dual.solve(reps.eta, &opts);
+        // RBF features are nearly collinear, so matching the sampling noise of 50 points
+        // exactly can need |ν| beyond its bound; the match is then still close.
+        assert!(
+            sol.feature_residual < 1e-4,
+            "trial {trial}: residual {} ({:?})",
+            sol.feature_residual,
+            sol.status
+        );
+        if sol.status == empowered::SolverStatus::Converged {
+            // The solver's documented feature tolerance.
+            assert!(
+                sol.feature_residual <= SolverOptions::default().feature_tolerance,
+                "trial {trial}: residual {}",
+                sol.feature_residual
+            );
+        }
+        assert!(
+            (sol.kl - 0.5).abs() < 1e-6,
+            "trial {trial}: the KL bound is active at the optimum, kl {}",
+            sol.kl
+        );
+    }
+}
+
+#[test]
+fn concentrated_outcomes_match_closely_or_report_the_bound() {
+    // Outcomes in a quarter of the region: exact matching needs a strongly peaked p̂.
+    let opts = SolverOptions::default();
+    for trial in 0..20 {
+        let p = problem(7000 + trial, 50, 20);
+        let reps = solve_reps(&p.r, 0.5, &opts);
+        let dual = EmpoweredDual {
+            r: &p.r,
+            phi: &p.phi,
+            gt: &p.g,
+            log_w: &p.log_w,
+            beta: 1.0,
+            epsilon: 0.5,
+            l2: 0.0,
+        };
+        let sol = dual.solve(reps.eta, &opts);
+        assert!(sol.kl <= 0.5 * (1.0 + 1e-9));
+        // KKT conditions of the box-bounded dual: a free multiplier has a matched
+        // feature; one at its bound has a gradient pushing outwards.
+        let mut x = vec![sol.eta.ln()];
+        x.extend(&sol.nu);
+        let e = dual.eval(&x, false);
+        let mut at_bound = 0;
+        for (j, &nu) in sol.nu.iter().enumerate() {
+            let gj = e.grad[j + 1];
+            if nu >= opts.nu_bound * (1.0 - 1e-9) {
+                at_bound += 1;
+                assert!(
+                    gj <= 1e-5,
+                    "trial {trial}: ν_{j} at +bound with gradient {gj}"
+                );
+            } else if nu <= -opts.nu_bound * (1.0 - 1e-9) {
+                at_bound += 1;
+                assert!(
+                    gj >= -1e-5,
+                    "trial {trial}: ν_{j} at −bound with gradient {gj}"
+                );
+            } else {
+                assert!(
+                    e.residual[j].abs() < 1e-5,
+                    "trial {trial}: free ν_{j} has residual {}",
+                    e.residual[j]
+                );
+            }
+        }
+        if at_bound > 0 {
+            assert_eq!(sol.status, empowered::SolverStatus::BoundHit);
+        }
+    }
+}
