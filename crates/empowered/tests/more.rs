@@ -66,8 +66,13 @@ fn surrogate_is_exact_on_a_quadratic_with_cross_terms() {
     let truth = random_concave(d, 11);
     // The off-diagonal entries are of the same order as the diagonal: counting the
     // cross monomials twice would double them and fail this test.
-    let off = truth.quadratic[(0, 1)].abs().max(truth.quadratic[(2, 4)].abs());
-    assert!(off > 0.1, "test objective needs real cross terms, got {off}");
+    let off = truth.quadratic[(0, 1)]
+        .abs()
+        .max(truth.quadratic[(2, 4)].abs());
+    assert!(
+        off > 0.1,
+        "test objective needs real cross terms, got {off}"
+    );
     let whitening = random_gaussian(d, 12);
     let sampler = random_gaussian(d, 13);
     let thetas: Vec<Vec<f64>> = (0..80)
@@ -106,7 +111,11 @@ fn projection_clamps_convex_directions() {
     assert!((&fit.model.quadratic - &truth.quadratic).amax() < 1e-7);
     assert_eq!(fit.clamped_eigenvalues, 2);
     let eig = fit.projected.quadratic.clone().symmetric_eigen();
-    assert!(eig.eigenvalues.iter().all(|&v| v < 0.0), "{}", eig.eigenvalues);
+    assert!(
+        eig.eigenvalues.iter().all(|&v| v < 0.0),
+        "{}",
+        eig.eigenvalues
+    );
     assert!(fit.notes.iter().any(|n| n.contains("clamped")));
 }
 
@@ -154,9 +163,8 @@ fn dual_matches_the_paper_form_and_its_gradient_matches_finite_differences() {
             let h = 1e-5;
             let fd_eta = (dual.value(eta + h * eta, omega) - dual.value(eta - h * eta, omega))
                 / (2.0 * h * eta);
-            let fd_omega =
-                (dual.value(eta, omega + h) - dual.value(eta, (omega - h).max(0.0)))
-                    / (h + omega.min(h));
+            let fd_omega = (dual.value(eta, omega + h) - dual.value(eta, (omega - h).max(0.0)))
+                / (h + omega.min(h));
             let [g_eta, g_omega] = dual.gradient(eta, omega);
             assert!(
                 (fd_eta - g_eta).abs() < 1e-5 * g_eta.abs().max(1.0),
@@ -194,7 +202,10 @@ fn update_is_the_closed_form_in_theta_space() {
     let mut more = More::new(init.clone(), config).unwrap();
     let thetas = more.ask();
     // Rewards in large units and offset, so a units mistake in η, ω or the model shows.
-    let rewards: Vec<f64> = thetas.iter().map(|t| 250.0 * truth.value(t) + 1e3).collect();
+    let rewards: Vec<f64> = thetas
+        .iter()
+        .map(|t| 250.0 * truth.value(t) + 1e3)
+        .collect();
     let report = more.tell(&Batch::new(&thetas, &rewards)).unwrap();
     assert_eq!(report.solver_status, SolverStatus::Converged);
     let (eta, omega) = (report.eta.unwrap(), report.omega.unwrap());
@@ -275,9 +286,15 @@ fn every_update_respects_the_kl_and_entropy_bounds() {
         }
     }
     // The bounds must hold because the updates are good, not because they are refused.
-    assert!(rejected <= cases as usize / 100, "{rejected} rejected updates");
+    assert!(
+        rejected <= cases as usize / 100,
+        "{rejected} rejected updates"
+    );
     // 42 of the 1200 updates had an active entropy bound when this was written.
-    assert!(entropy_active > 20, "entropy bound active only {entropy_active} times");
+    assert!(
+        entropy_active > 20,
+        "entropy bound active only {entropy_active} times"
+    );
 }
 
 #[test]
