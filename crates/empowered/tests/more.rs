@@ -324,3 +324,212 @@ fn reaches_sphere_targets_in_10_and_30_dimensions() {
         }
     }
 }
+
+#[test]
+fn reaches_rosenbrock_targets_in_10_and_30_dimensions() {
+    // MORE crawls along Rosenbrock's valley. Measured from the origin with variance
+    // 0.01 (f0 = 9 in 10-D, 29 in 30-D): 10-D reaches f < 1e-2 after about 3 200
+    // evaluations; 30-D is at f ≈ 24 after 10 000 and far from the optimum, so its
+    // target only asks for steady progress.
+    for (d, population, epsilon, h0, target, budget, seeds) in [
+        (10, 16, 0.3, -40.0, 1e-2, 8_000, 2),
+        (30, 50, 0.1, -75.0, 25.5, 10_000, 1),
+    ] {
+        for seed in 0..seeds {
+            let config = MoreConfig {
+                epsilon,
+                gamma: 0.99,
+                h0,
+                population_size: Some(population),
+                seed,
+                ..MoreConfig::default()
+            };
+            let mut more =
+                More::new(Gaussian::isotropic(vec![0.0; d], 0.01).unwrap(), config).unwrap();
+            let (evals, f) = minimise(&mut more, rosenbrock, target, budget);
+            assert!(
+                f < target,
+                "{d}-D Rosenbrock, seed {seed}: f = {f:e} after {evals} evaluations"
+            );
+        }
+    }
+}
+
+#[test]
+fn bad_hyper_parameters_are_errors() {
+    let g = Gaussian::isotropic(vec![0.0; 2], 1.0).unwrap();
+    let cases: Vec<(&str, MoreConfig)> = vec![
+        (
+            "gamma",
+            MoreConfig {
+                gamma: 0.0,
+                ..MoreConfig::default()
+            },
+        ),
+        (
+            "gamma",
+            MoreConfig {
+                gamma: 1.01,
+                ..MoreConfig::default()
+            },
+        ),
+        (
+            "gamma",
+            MoreConfig {
+                gamma: f64::NAN,
+                ..MoreConfig::default()
+            },
+        ),
+        (
+            "epsilon",
+            MoreConfig {
+                epsilon: 0.0,
+                ..MoreConfig::default()
+            },
+        ),
+        (
+            "epsilon",
+            MoreConfig {
+                epsilon: -0.1,
+                ..MoreConfig::default()
+            },
+        ),
+        (
+            "epsilon",
+            MoreConfig {
+                epsilon: f64::INFINITY,
+                ..MoreConfig::default()
+            },
+        ),
+        (
+            "h0",
+            MoreConfig {
+                h0: f64::NEG_INFINITY,
+                ..MoreConfig::default()
+            },
+        ),
+        (
+            "ridge",
+            MoreConfig {
+                ridge: 0.0,
+                ..MoreConfig::default()
+            },
+        ),
+        (
+            "population_size",
+            MoreConfig {
+                population_size: Some(1),
+                ..MoreConfig::default()
+            },
+        ),
+        (
+            "pool_size",
+            MoreConfig {
+                pool_size: Some(1),
+                ..MoreConfig::default()
+            },
+        ),
+    ];
+    for (field, config) in cases {
+        match More::new(g.clone(), config) {
+            Err(Error::InvalidParameter { name, .. }) => assert_eq!(name, field),
+            other => panic!("{field}: expected InvalidParameter, got {other:?}"),
+        }
+    }
+    assert!(MoreConfig {
+        gamma: 1.0,
+        ..MoreConfig::default()
+    }
+    .validate()
+    .is_ok());
+    assert!(serde_json::from_str::<MoreConfig>(r#"{"epsilon": 0.1, "kl_bound": 0.1}"#).is_err());
+}
+
+#[test]
+fn non_finite_or_mismatched_input_is_an_error_and_changes_nothing() {
+    let g = Gaussian::isotropic(vec![0.0; 3], 1.0).unwrap();
+    let mut more = More::new(g.clone(), MoreConfig::default()).unwrap();
+    let thetas = more.ask();
+    let mut rewards: Vec<f64> = thetas.iter().map(|t| -sphere(t)).collect();
+    rewards[1] = f64::NAN;
+    assert!(matches!(
+        more.tell(&Batch::new(&thetas, &rewards)),
+        Err(Error::NonFinite { .. })
+    ));
+    rewards[1] = f64::NEG_INFINITY;
+    assert!(more.tell(&Batch::new(&thetas, &rewards)).is_err());
+    assert!(more.tell(&Batch::new(&thetas, &rewards[..3])).is_err());
+    let mut bad = thetas.clone();
+    bad[0].push(1.0);
+    rewards[1] = 0.0;
+    assert!(matches!(
+        more.tell(&Batch::new(&bad, &rewards)),
+        Err(Error::LengthMismatch { .. })
+    ));
+    assert_eq!(more.iteration(), 0);
+    assert_eq!(more.pool_len(), 0);
+    assert_eq!(more.distribution(), &g);
+}
+
+#[test]
+fn a_small_pool_warns_but_updates() {
+    let d = 6; // 28 surrogate coefficients
+    let config = MoreConfig {
+        population_size: Some(10),
+        pool_size: Some(15),
+        ..MoreConfig::default()
+    };
+    let mut more = More::new(Gaussian::isotropic(vec![1.0; d], 0.5).unwrap(), config).unwrap();
+    for _ in 0..5 {
+        let thetas = more.ask();
+        let rewards: Vec<f64> = thetas.iter().map(|t| -sphere(t)).collect();
+        let report = more.tell(&Batch::new(&thetas, &rewards)).unwrap();
+        assert!(
+            report.notes.iter().any(|n| n.contains("under-determined")),
+            "{:?}",
+            report.notes
+        );
+        assert_ne!(report.solver_status, SolverStatus::Rejected);
+        assert!(report.kl <= 0.05 * (1.0 + 1e-3));
+        assert!(more.distribution().mean().iter().all(|v| v.is_finite()));
+    }
+    assert_eq!(more.pool_len(), 15);
+}
+
+#[test]
+fn constant_rewards_give_a_finite_update() {
+    let g = Gaussian::isotropic(vec![0.5; 4], 1.0).unwrap();
+    let mut more = More::new(g.clone(), MoreConfig::default()).unwrap();
+    let thetas = more.ask();
+    let report = more
+        .tell(&Batch::new(&thetas, &vec![3.0; thetas.len()]))
+        .unwrap();
+    assert!(report.kl.is_finite() && report.kl <= 0.05 * (1.0 + 1e-3));
+    assert!(more.distribution().mean().iter().all(|v| v.is_finite()));
+    // A flat model gives no reason to move the mean.
+    assert!((more.distribution().mean() - g.mean()).amax() < 1e-6);
+}
+
+#[test]
+fn same_seed_gives_identical_runs() {
+    let run = |seed| {
+        let config = MoreConfig {
+            population_size: Some(12),
+            seed,
+            ..MoreConfig::default()
+        };
+        let mut more = More::new(Gaussian::isotropic(vec![0.3; 3], 0.2).unwrap(), config).unwrap();
+        let mut reports = Vec::new();
+        for _ in 0..10 {
+            let thetas = more.ask();
+            let rewards: Vec<f64> = thetas.iter().map(|t| -rosenbrock(t)).collect();
+            reports.push(more.tell(&Batch::new(&thetas, &rewards)).unwrap());
+        }
+        (more.distribution().clone(), reports)
+    };
+    let (a, ra) = run(9);
+    let (b, rb) = run(9);
+    assert_eq!(a, b);
+    assert_eq!(ra, rb);
+    assert_ne!(a, run(10).0);
+}
