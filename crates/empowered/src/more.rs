@@ -159,10 +159,12 @@ impl MoreConfig {
     }
 
     /// The population size for dimension `d`: the configured one, or by default
-    /// max(16, 4 + ⌊3 ln d⌋).
+    /// max(16, ⌈p/10⌉) with p = [`surrogate_parameter_count`]`(d)` (16 in 10-D, 50 in
+    /// 30-D), so that the default pool spans about a dozen iterations and the first
+    /// under-determined fits do not last long.
     pub fn population_for(&self, d: usize) -> usize {
         self.population_size
-            .unwrap_or_else(|| 16usize.max(4 + (3.0 * (d.max(1) as f64).ln()).floor() as usize))
+            .unwrap_or_else(|| 16usize.max(surrogate_parameter_count(d).div_ceil(10)))
     }
 
     /// The pool size for dimension `d`: the configured one, or by default
@@ -295,7 +297,7 @@ impl RawFit {
                     let mut lam = e.eigenvalues;
                     let mut clamped = 0;
                     for v in lam.iter_mut() {
-                        if !(*v <= -MIN_CURVATURE) {
+                        if v.is_nan() || *v > -MIN_CURVATURE {
                             *v = -MIN_CURVATURE;
                             clamped += 1;
                         }
@@ -516,12 +518,12 @@ fn fit_whitened(
         }
         if cholesky_in_place(&mut a) {
             let mut beta = rhs.clone();
-            if a.solve_lower_triangular_mut(&mut beta) && a.tr_solve_lower_triangular_mut(&mut beta)
+            if a.solve_lower_triangular_mut(&mut beta)
+                && a.tr_solve_lower_triangular_mut(&mut beta)
+                && beta.iter().all(|v| v.is_finite())
             {
-                if beta.iter().all(|v| v.is_finite()) {
-                    solution = Some(beta);
-                    break;
-                }
+                solution = Some(beta);
+                break;
             }
         }
         if attempt < 11 {
@@ -658,7 +660,7 @@ impl MoreDual {
         let eig = SymmetricEigen::try_new(ax, 1e-14, 10_000).ok_or_else(|| {
             Error::InvalidInput("the eigen-decomposition of the curvature failed".into())
         })?;
-        if eig.eigenvalues.iter().any(|&v| !(v < 0.0)) {
+        if eig.eigenvalues.iter().any(|&v| v.is_nan() || v >= 0.0) {
             return Err(Error::InvalidInput(
                 "the surrogate's quadratic term must be negative definite".into(),
             ));
@@ -788,12 +790,12 @@ impl MoreDual {
         let mut iterations = 0;
         let mut hi = scale;
         let (mut kl_hi, _) = kl_at(hi);
-        while !(kl_hi <= self.epsilon) && hi < eta_max {
+        while (kl_hi.is_nan() || kl_hi > self.epsilon) && hi < eta_max {
             hi *= 10.0;
             kl_hi = kl_at(hi).0;
             iterations += 1;
         }
-        if !(kl_hi <= self.epsilon) {
+        if kl_hi.is_nan() || kl_hi > self.epsilon {
             return DualSolution {
                 eta: hi,
                 omega: kl_at(hi).1,
@@ -998,7 +1000,7 @@ impl SearchAlgorithm for More {
         let kl = new.kl(&old);
         let h_new = new.entropy();
         let h_tol = 1e-8 * beta.abs().max(1.0);
-        if !(kl <= self.config.epsilon * (1.0 + 1e-3)) {
+        if kl.is_nan() || kl > self.config.epsilon * (1.0 + 1e-3) {
             reject(
                 &mut report,
                 format!(
@@ -1008,7 +1010,7 @@ impl SearchAlgorithm for More {
             );
             return Ok(report);
         }
-        if !(h_new >= beta - h_tol) {
+        if h_new.is_nan() || h_new < beta - h_tol {
             reject(
                 &mut report,
                 format!("the update's entropy {h_new} is below the bound {beta}"),
