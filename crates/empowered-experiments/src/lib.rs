@@ -1,1 +1,45 @@
-//! placeholder
+//! The experiment layer of `empowered`: composes the algorithm crate (`empowered`) with
+//! the task crate (`empowered-tasks`), runs trials in parallel with deterministic seeds,
+//! logs per-iteration metrics, stores results atomically (with `--resume`), and
+//! reproduces the thesis's chapter 5 ([`reproduce`]).
+
+pub mod config;
+pub mod experiment;
+pub mod runner;
+pub mod store;
+
+pub use config::{AlgorithmKind, ExperimentConfig, SettingSpec, TaskSpec};
+pub use experiment::{run_experiment, ExperimentResults, RunOptions, SettingSummary, Stat};
+pub use runner::{
+    build_algorithm, run_trial, FinalSample, IterationRecord, Observer, Silent, TrialResult,
+};
+
+/// Errors of the experiment layer.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ExperimentError {
+    /// The experiment description is invalid.
+    #[error("invalid experiment configuration: {0}")]
+    Config(String),
+    /// An algorithm could not be built.
+    #[error(transparent)]
+    Algorithm(#[from] empowered::Error),
+    /// A task could not be built or a rollout was refused.
+    #[error(transparent)]
+    Task(#[from] empowered_tasks::TaskError),
+    /// An update failed.
+    #[error("update {iteration} of {setting} trial {trial} failed: {source}")]
+    Update {
+        /// Setting label.
+        setting: String,
+        /// Trial.
+        trial: usize,
+        /// Iteration.
+        iteration: usize,
+        /// The algorithm's error.
+        source: empowered::Error,
+    },
+    /// Reading or writing results failed.
+    #[error("{0}")]
+    Io(String),
+}

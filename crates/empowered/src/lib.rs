@@ -24,21 +24,25 @@
 //! ```
 
 pub mod algorithm;
+pub mod cmaes;
 pub mod dual;
 pub mod empowered;
 pub mod error;
 pub mod gaussian;
 pub mod metrics;
+pub mod more;
 pub mod outcome;
 pub mod reps;
 pub mod rng;
 
 pub use algorithm::{sample_population, Batch, SearchAlgorithm, SolverStatus, UpdateReport};
+pub use cmaes::{CmaEs, CmaEsConfig};
 pub use empowered::{
     empowered_update, EmpoweredConfig, EmpoweredSkills, EmpoweredUpdate, FeatureConfig, Matching,
 };
 pub use error::Error;
 pub use gaussian::{CovarianceFloor, FitReport, Gaussian, GaussianRepr};
+pub use more::{More, MoreConfig, MoreDual, QuadraticModel, SurrogateFit};
 pub use nalgebra;
 pub use outcome::{BoxRegion, OutcomeSpace, QuadratureConfig, RbfFeatures};
 pub use reps::{reps_update, standardize, Reps, RepsConfig};

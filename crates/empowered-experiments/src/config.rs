@@ -1,0 +1,302 @@
+//! Experiment descriptions: one serde struct serves TOML files and the built-in
+//! reproductions. Unknown keys are rejected with the key's name; values are checked by
+//! [`ExperimentConfig::validate`] before anything is written.
+
+use empowered::{EmpoweredConfig, FeatureConfig, Matching, QuadratureConfig};
+use serde::{Deserialize, Serialize};
+
+use crate::ExperimentError;
+
+/// A whole experiment: one task, several algorithm settings, trials × iterations.
+///
+/// ```
+/// let cfg: empowered_experiments::ExperimentConfig = toml::from_str(r#"
+/// name = "demo"
+/// trials = 2
+/// iterations = 5
+/// samples = 20
+/// [task]
+/// name = "reaching"
+/// [[settings]]
+/// algorithm = "reps"
+/// [[settings]]
+/// algorithm = "empowered"
+/// beta = 1e4
+/// "#).unwrap();
+/// cfg.validate().unwrap();
+/// assert_eq!(cfg.settings[1].label(), "β=10000");
+/// ```
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentConfig {
+    /// Name of the experiment (used for the results folder).
+    pub name: String,
+    /// Master seed: every random stream derives from it.
+    #[serde(default)]
+    pub seed: u64,
+    /// Independent trials per setting.
+    pub trials: usize,
+    /// Policy updates per trial.
+    pub iterations: usize,
+    /// Rollouts per iteration.
+    pub samples: usize,
+    /// Default KL bound ε for settings that do not set their own.
+    #[serde(default = "default_epsilon")]
+    pub epsilon: f64,
+    /// The task.
+    pub task: TaskSpec,
+    /// The algorithm settings to compare.
+    pub settings: Vec<SettingSpec>,
+    /// How many samples of the final policy are rolled out with traces (figures).
+    #[serde(default = "default_final_samples")]
+    pub final_samples: usize,
+}
+
+fn default_epsilon() -> f64 {
+    0.5
+}
+
+fn default_final_samples() -> usize {
+    50
+}
+
+/// Which task, with optional overrides of its configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskSpec {
+    /// `"reaching"` or `"table-tennis"`.
+    pub name: String,
+    /// Fields of the task's own configuration (`ReachingConfig`, `TableTennisConfig`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub options: Option<toml::Table>,
+}
+
+/// The algorithm of a setting.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AlgorithmKind {
+    /// Episodic REPS.
+    Reps,
+    /// Empowered Skills.
+    Empowered,
+    /// MORE.
+    More,
+    /// CMA-ES.
+    Cmaes,
+}
+
+/// One algorithm setting (a row of the thesis's tables).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SettingSpec {
+    /// The algorithm.
+    pub algorithm: AlgorithmKind,
+    /// Display label; defaults to `REPS`, `β=…`, `MORE`, `CMA-ES`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub label: Option<String>,
+    /// KL bound ε (REPS, Empowered Skills, MORE); defaults to the experiment's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub epsilon: Option<f64>,
+    /// Outcome-entropy weight β (Empowered Skills only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub beta: Option<f64>,
+    /// RBF features (Empowered Skills only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub features: Option<FeatureConfig>,
+    /// Quadrature (Empowered Skills only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub quadrature: Option<QuadratureConfig>,
+    /// Matching mode (Empowered Skills only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub matching: Option<Matching>,
+    /// MORE: entropy-target decay γ ∈ (0, 1].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gamma: Option<f64>,
+    /// MORE: entropy floor h₀.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub h0: Option<f64>,
+    /// MORE: surrogate pool size.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pool_size: Option<usize>,
+    /// CMA-ES: initial step size in units of the task's initial standard deviations.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sigma0: Option<f64>,
+}
+
+impl SettingSpec {
+    /// A setting of `algorithm` with all options at their defaults.
+    pub fn new(algorithm: AlgorithmKind) -> Self {
+        SettingSpec {
+            algorithm,
+            label: None,
+            epsilon: None,
+            beta: None,
+            features: None,
+            quadrature: None,
+            matching: None,
+            gamma: None,
+            h0: None,
+            pool_size: None,
+            sigma0: None,
+        }
+    }
+
+    /// An Empowered Skills setting with outcome weight `beta`.
+    pub fn empowered(beta: f64) -> Self {
+        SettingSpec {
+            beta: Some(beta),
+            ..SettingSpec::new(AlgorithmKind::Empowered)
+        }
+    }
+
+    /// The display label.
+    pub fn label(&self) -> String {
+        if let Some(l) = &self.label {
+            return l.clone();
+        }
+        match self.algorithm {
+            AlgorithmKind::Reps => "REPS".into(),
+            AlgorithmKind::Empowered => format!("β={}", self.beta.unwrap_or(0.0)),
+            AlgorithmKind::More => "MORE".into(),
+            AlgorithmKind::Cmaes => "CMA-ES".into(),
+        }
+    }
+
+    /// A file-system-safe version of the label.
+    pub fn slug(&self) -> String {
+        let l = self.label().replace('β', "beta");
+        l.chars()
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || c == '.' || c == '-' {
+                    c.to_ascii_lowercase()
+                } else {
+                    '_'
+                }
+            })
+            .collect()
+    }
+
+    /// The Empowered Skills configuration this setting describes.
+    pub fn empowered_config(&self, experiment: &ExperimentConfig, seed: u64) -> EmpoweredConfig {
+        EmpoweredConfig {
+            epsilon: self.epsilon.unwrap_or(experiment.epsilon),
+            beta: self.beta.unwrap_or(0.0),
+            population_size: experiment.samples,
+            seed,
+            features: self.features.clone().unwrap_or_default(),
+            quadrature: self.quadrature.unwrap_or_default(),
+            matching: self.matching.unwrap_or_default(),
+            ..EmpoweredConfig::default()
+        }
+    }
+
+    fn validate(&self, index: usize) -> Result<(), ExperimentError> {
+        let only = |key: &str, present: bool, alg: &str| -> Result<(), ExperimentError> {
+            if present {
+                return Err(ExperimentError::Config(format!(
+                    "settings[{index}]: key `{key}` is only valid with algorithm = \"{alg}\""
+                )));
+            }
+            Ok(())
+        };
+        let emp = self.algorithm == AlgorithmKind::Empowered;
+        let more = self.algorithm == AlgorithmKind::More;
+        let cma = self.algorithm == AlgorithmKind::Cmaes;
+        only("beta", !emp && self.beta.is_some(), "empowered")?;
+        only("features", !emp && self.features.is_some(), "empowered")?;
+        only("quadrature", !emp && self.quadrature.is_some(), "empowered")?;
+        only("matching", !emp && self.matching.is_some(), "empowered")?;
+        only("gamma", !more && self.gamma.is_some(), "more")?;
+        only("h0", !more && self.h0.is_some(), "more")?;
+        only("pool_size", !more && self.pool_size.is_some(), "more")?;
+        only("sigma0", !cma && self.sigma0.is_some(), "cmaes")?;
+        only(
+            "epsilon",
+            cma && self.epsilon.is_some(),
+            "reps, empowered or more",
+        )?;
+        if emp && self.beta.is_none() {
+            return Err(ExperimentError::Config(format!(
+                "settings[{index}]: algorithm = \"empowered\" needs `beta`"
+            )));
+        }
+        if let Some(e) = self.epsilon {
+            if !(e > 0.0) || !e.is_finite() {
+                return Err(ExperimentError::Config(format!(
+                    "settings[{index}].epsilon = {e}: must be > 0"
+                )));
+            }
+        }
+        if let Some(b) = self.beta {
+            if !(b >= 0.0) || !b.is_finite() {
+                return Err(ExperimentError::Config(format!(
+                    "settings[{index}].beta = {b}: must be ≥ 0"
+                )));
+            }
+        }
+        if let Some(s) = self.sigma0 {
+            if !(s > 0.0) || !s.is_finite() {
+                return Err(ExperimentError::Config(format!(
+                    "settings[{index}].sigma0 = {s}: must be > 0"
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The task names this build knows.
+pub const TASKS: [&str; 2] = ["reaching", "table-tennis"];
+
+impl ExperimentConfig {
+    /// Parses a TOML document; errors name the offending key and line.
+    pub fn from_toml(text: &str) -> Result<Self, ExperimentError> {
+        toml::from_str(text).map_err(|e| ExperimentError::Config(e.to_string()))
+    }
+
+    /// Checks every value that parsing cannot.
+    pub fn validate(&self) -> Result<(), ExperimentError> {
+        let bad = |m: String| Err(ExperimentError::Config(m));
+        if self.name.trim().is_empty() || self.name.contains(['/', '\\']) {
+            return bad(format!(
+                "name = {:?}: must be a non-empty name without path separators",
+                self.name
+            ));
+        }
+        if self.trials == 0 {
+            return bad("trials = 0: at least one trial is needed".into());
+        }
+        if self.iterations == 0 {
+            return bad("iterations = 0: at least one iteration is needed".into());
+        }
+        if self.samples < 2 {
+            return bad(format!(
+                "samples = {}: at least 2 samples per iteration are needed",
+                self.samples
+            ));
+        }
+        if !(self.epsilon > 0.0) || !self.epsilon.is_finite() {
+            return bad(format!("epsilon = {}: must be > 0", self.epsilon));
+        }
+        if !TASKS.contains(&self.task.name.as_str()) {
+            return bad(format!(
+                "task.name = {:?}: unknown task; known tasks are {:?}",
+                self.task.name, TASKS
+            ));
+        }
+        if self.settings.is_empty() {
+            return bad("settings is empty: add at least one [[settings]] table".into());
+        }
+        let mut slugs = std::collections::HashSet::new();
+        for (i, s) in self.settings.iter().enumerate() {
+            s.validate(i)?;
+            if !slugs.insert(s.slug()) {
+                return bad(format!(
+                    "settings[{i}]: label {:?} is used twice",
+                    s.label()
+                ));
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,241 @@
+//! Running a whole experiment: every (setting, trial) job in parallel, each stored as
+//! soon as it finishes, with a progress bar.
+
+use std::path::Path;
+use std::sync::Mutex;
+
+use empowered_tasks::Task;
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+use crate::config::ExperimentConfig;
+use crate::runner::{run_trial, IterationRecord, Observer, TrialResult};
+use crate::store::Store;
+use crate::ExperimentError;
+
+/// How to run.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// Continue a run in the same folder, skipping finished trials.
+    pub resume: bool,
+    /// Show a progress bar on stderr.
+    pub progress: bool,
+}
+
+/// Mean and standard deviation over trials.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Stat {
+    /// Mean.
+    pub mean: f64,
+    /// Standard deviation (population, as over the thesis's five trials).
+    pub std: f64,
+}
+
+impl Stat {
+    /// Mean and std of `xs` (non-finite values are skipped).
+    pub fn of(xs: &[f64]) -> Stat {
+        let v: Vec<f64> = xs.iter().cloned().filter(|x| x.is_finite()).collect();
+        if v.is_empty() {
+            return Stat {
+                mean: f64::NAN,
+                std: f64::NAN,
+            };
+        }
+        let n = v.len() as f64;
+        let mean = v.iter().sum::<f64>() / n;
+        let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+        Stat {
+            mean,
+            std: var.sqrt(),
+        }
+    }
+}
+
+/// Per setting: the final-policy statistics and learning curves over trials.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SettingSummary {
+    /// Label.
+    pub label: String,
+    /// Policy entropy of the final policy.
+    pub policy_entropy: Stat,
+    /// Gaussian-fit outcome entropy of the final policy's samples.
+    pub outcome_entropy: Stat,
+    /// k-NN outcome entropy of the final policy's samples.
+    pub outcome_entropy_knn: Stat,
+    /// Average reward of the final policy's samples.
+    pub mean_reward: Stat,
+    /// Learning curves: per iteration, (policy entropy, outcome entropy, mean reward).
+    pub curves: Vec<[Stat; 3]>,
+    /// Failed rollouts of the final policies, by reason, summed over trials.
+    pub final_failures: std::collections::BTreeMap<String, usize>,
+}
+
+/// All trials of an experiment.
+#[derive(Debug, Clone)]
+pub struct ExperimentResults<Tr> {
+    /// The configuration.
+    pub config: ExperimentConfig,
+    /// `trials[s][t]`: trial `t` of setting `s`.
+    pub trials: Vec<Vec<TrialResult<Tr>>>,
+    /// Summaries, one per setting.
+    pub summaries: Vec<SettingSummary>,
+    /// Trials loaded from an earlier run (`--resume`).
+    pub resumed: usize,
+}
+
+fn summarize<Tr>(label: &str, trials: &[TrialResult<Tr>]) -> SettingSummary {
+    let last = |f: fn(&IterationRecord) -> f64| -> Stat {
+        Stat::of(
+            &trials
+                .iter()
+                .map(|t| f(t.records.last().expect("a trial has records")))
+                .collect::<Vec<_>>(),
+        )
+    };
+    let n_iter = trials.iter().map(|t| t.records.len()).min().unwrap_or(0);
+    let curves = (0..n_iter)
+        .map(|i| {
+            let col = |f: fn(&IterationRecord) -> f64| {
+                Stat::of(&trials.iter().map(|t| f(&t.records[i])).collect::<Vec<_>>())
+            };
+            [
+                col(|r| r.policy_entropy),
+                col(|r| r.outcome_entropy),
+                col(|r| r.mean_reward),
+            ]
+        })
+        .collect();
+    let mut final_failures = std::collections::BTreeMap::new();
+    for t in trials {
+        for (k, v) in &t.records.last().expect("records").failures {
+            *final_failures.entry(k.clone()).or_insert(0) += v;
+        }
+    }
+    SettingSummary {
+        label: label.to_string(),
+        policy_entropy: last(|r| r.policy_entropy),
+        outcome_entropy: last(|r| r.outcome_entropy),
+        outcome_entropy_knn: last(|r| r.outcome_entropy_knn),
+        mean_reward: last(|r| r.mean_reward),
+        curves,
+        final_failures,
+    }
+}
+
+struct Progress {
+    bar: Option<ProgressBar>,
+    iterations: usize,
+}
+
+impl Observer for Progress {
+    fn on_iteration(&self, setting: &str, trial: usize, record: &IterationRecord) {
+        if let Some(b) = &self.bar {
+            if record.iteration < self.iterations {
+                b.inc(1);
+            }
+            b.set_message(format!(
+                "{setting} trial {trial}: it {} R̄ {:.4e}",
+                record.iteration, record.mean_reward
+            ));
+        }
+    }
+}
+
+/// Runs (or resumes) an experiment on `task`, storing each trial in `out` as it finishes.
+pub fn run_experiment<T>(
+    config: &ExperimentConfig,
+    task: &T,
+    out: &Path,
+    options: &RunOptions,
+) -> Result<ExperimentResults<T::Trace>, ExperimentError>
+where
+    T: Task,
+    T::Trace: DeserializeOwned + Sync,
+{
+    config.validate()?;
+    let store = Store::open(out, config, options.resume)?;
+    let jobs: Vec<(usize, usize)> = (0..config.settings.len())
+        .flat_map(|s| (0..config.trials).map(move |t| (s, t)))
+        .collect();
+    let mut done: Vec<Option<TrialResult<T::Trace>>> = jobs
+        .iter()
+        .map(|&(s, t)| {
+            if options.resume {
+                store.load_trial(&config.settings[s].slug(), t)
+            } else {
+                None
+            }
+        })
+        .collect();
+    let resumed = done.iter().filter(|d| d.is_some()).count();
+    let remaining = jobs.len() - resumed;
+    let bar = (options.progress && remaining > 0).then(|| {
+        let b = ProgressBar::new((remaining * config.iterations) as u64);
+        b.set_style(
+            ProgressStyle::with_template(
+                "{prefix} [{elapsed_precise}] {wide_bar} {pos}/{len} iterations, eta {eta} {msg}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        b.set_prefix(config.name.clone());
+        b
+    });
+    let progress = Progress {
+        bar,
+        iterations: config.iterations,
+    };
+    let first_error: Mutex<Option<ExperimentError>> = Mutex::new(None);
+    let fresh: Vec<(usize, TrialResult<T::Trace>)> = jobs
+        .par_iter()
+        .enumerate()
+        .filter(|(j, _)| done[*j].is_none())
+        .filter_map(|(j, &(s, t))| {
+            if first_error.lock().map(|e| e.is_some()).unwrap_or(true) {
+                return None;
+            }
+            let r = run_trial(task, config, s, t, &progress)
+                .and_then(|r| store.save_trial(&config.settings[s].slug(), &r).map(|_| r));
+            match r {
+                Ok(r) => Some((j, r)),
+                Err(e) => {
+                    if let Ok(mut slot) = first_error.lock() {
+                        slot.get_or_insert(e);
+                    }
+                    None
+                }
+            }
+        })
+        .collect();
+    if let Some(b) = &progress.bar {
+        b.finish_and_clear();
+    }
+    if let Some(e) = first_error.into_inner().ok().flatten() {
+        return Err(e);
+    }
+    for (j, r) in fresh {
+        done[j] = Some(r);
+    }
+    let mut trials: Vec<Vec<TrialResult<T::Trace>>> =
+        (0..config.settings.len()).map(|_| Vec::new()).collect();
+    for (j, r) in done.into_iter().enumerate() {
+        let r = r.ok_or_else(|| ExperimentError::Io("a trial produced no result".into()))?;
+        trials[jobs[j].0].push(r);
+    }
+    let summaries: Vec<SettingSummary> = config
+        .settings
+        .iter()
+        .zip(&trials)
+        .map(|(s, t)| summarize(&s.label(), t))
+        .collect();
+    let json =
+        serde_json::to_vec_pretty(&summaries).map_err(|e| ExperimentError::Io(e.to_string()))?;
+    store.write("summary.json", &json)?;
+    Ok(ExperimentResults {
+        config: config.clone(),
+        trials,
+        summaries,
+        resumed,
+    })
+}
