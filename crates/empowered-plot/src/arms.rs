@@ -88,7 +88,7 @@ struct ArmScene<'a> {
 /// let arm = vec![[0.0, 0.0], [0.0, 1.0], [0.5, 1.8], [1.3, 2.0], [2.0, 1.5], [2.3, 0.8]];
 /// let panel = ArmPanel { title: "REPS".into(), arms: vec![arm], target: Some([2.3, 0.8]), color: None };
 /// arm_postures(&ArmPostures::new(vec![panel]), dir.path().join("fig5_2"))?;
-/// # Ok::<(), empowered_plot::PlotError>(())
+/// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 pub fn arm_postures(fig: &ArmPostures, stem: impl AsRef<Path>) -> Result<Written, PlotError> {
     check_panel_size("arm_postures: panel_size", fig.panel_size)?;

@@ -7,8 +7,8 @@ use plotters::prelude::*;
 
 use crate::error::{check_finite, check_panel_size, check_range};
 use crate::render::{
-    auto_columns, finite_runs, fmt_tick, pad_range, panel_chart, write_scene, Axes, Bounds,
-    DrawResult, Layout, Legend, Scene, Swatch, Written,
+    auto_columns, finite_runs, fmt_log_tick, fmt_tick, pad_range, panel_chart, write_scene, Axes,
+    Bounds, DrawResult, Layout, Legend, Scene, Swatch, Written,
 };
 use crate::style::{palette, Rgb};
 use crate::PlotError;
@@ -205,7 +205,7 @@ struct CurvesScene<'a> {
 ///     vec![CurveSeries::new("β = 100", h.clone()).with_std(vec![0.3; 50])],
 /// )]);
 /// learning_curves(&fig, dir.path().join("curves"))?;
-/// # Ok::<(), empowered_plot::PlotError>(())
+/// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 pub fn learning_curves(fig: &LearningCurves, stem: impl AsRef<Path>) -> Result<Written, PlotError> {
     check_panel_size("learning_curves: panel_size", fig.panel_size)?;
@@ -323,7 +323,14 @@ impl Scene for CurvesScene<'_> {
         let cells = self.layout.split(root)?;
         for (cell, p) in cells.iter().zip(&self.panels) {
             let scale = p.panel.y_scale;
-            let fmt = move |t: &f64| fmt_tick(&scale.inverse(*t));
+            // On a symlog axis spanning two or more decades only whole decades are
+            // labelled; the other grid lines stay unlabelled.
+            let decades = matches!(scale, YScale::SymLog { .. }) && p.y[1] - p.y[0] >= 2.0;
+            let fmt = move |t: &f64| match scale {
+                YScale::Linear => fmt_tick(t),
+                YScale::SymLog { .. } if decades && (t - t.round()).abs() > 1e-6 => String::new(),
+                YScale::SymLog { .. } => fmt_log_tick(scale.inverse(*t)),
+            };
             let axes = Axes {
                 x: p.x,
                 y: p.y,

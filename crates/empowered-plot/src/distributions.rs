@@ -108,7 +108,7 @@ const STRIP_ROW_H: u32 = 70;
 /// let g = ValueGroup { label: "REPS".into(), values: vec![4.1, 4.2, 4.15], color: None };
 /// strip_or_histogram(&Distributions::strip(vec![g.clone()], "impact speed [m/s]"), dir.path().join("strip"))?;
 /// strip_or_histogram(&Distributions::histogram(vec![g], "impact speed [m/s]", 20), dir.path().join("hist"))?;
-/// # Ok::<(), empowered_plot::PlotError>(())
+/// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 pub fn strip_or_histogram(
     fig: &Distributions,
@@ -143,6 +143,9 @@ pub fn strip_or_histogram(
     }
     let range = fig.value_range.unwrap_or_else(|| pad_range([lo, hi], 0.05));
     let mut legend = Legend::default();
+    if fig.style == DistributionStyle::Strip {
+        legend.add("group mean", Rgb::BLACK, Swatch::Line);
+    }
     if fig.target.is_some() {
         legend.add("target", Rgb::TARGET, Swatch::Line);
     }

@@ -479,6 +479,7 @@ pub(crate) fn panel_chart<'a, DB: DrawingBackend>(
             .axis_desc_style(font(DESC_SIZE))
             .light_line_style(RGBColor(235, 235, 235))
             .bold_line_style(RGBColor(215, 215, 215))
+            .max_light_lines(1)
             .x_labels(7)
             .y_labels(7)
             .x_label_formatter(&fmt_tick);
@@ -522,6 +523,32 @@ pub(crate) fn fmt_tick(v: &f64) -> String {
     }
 }
 
+/// Rounds to two significant digits.
+pub(crate) fn round_sig2(v: f64) -> f64 {
+    if v == 0.0 || !v.is_finite() {
+        return v;
+    }
+    let e = v.abs().log10().floor() as i32 - 1;
+    let f = 10f64.powi(e);
+    (v / f).round() * f
+}
+
+/// A tick label of a logarithmic axis: `-1e4`, `-3.2e3`, `250`.
+pub(crate) fn fmt_log_tick(v: f64) -> String {
+    let v = round_sig2(v);
+    if v.abs() < 1000.0 {
+        return fmt_tick(&v);
+    }
+    let e = v.abs().log10().floor() as i32;
+    let m = v / 10f64.powi(e);
+    let m = (m * 10.0).round() / 10.0;
+    if (m.abs() - 1.0).abs() < 1e-9 {
+        format!("{}1e{e}", if m < 0.0 { "-" } else { "" })
+    } else {
+        format!("{m:.1}e{e}")
+    }
+}
+
 /// Splits a sequence of optional points into runs of consecutive finite points.
 pub(crate) fn finite_runs(points: impl IntoIterator<Item = (f64, f64)>) -> Vec<Vec<(f64, f64)>> {
     let mut runs = vec![Vec::new()];
@@ -544,8 +571,8 @@ pub(crate) fn draw_target<DB: DrawingBackend>(
     chart
         .draw_series(std::iter::once(Cross::new(
             at,
-            8,
-            Rgb::TARGET.rgb().stroke_width(3),
+            7,
+            Rgb::TARGET.rgb().stroke_width(2),
         )))
         .map(|_| ())
 }

@@ -46,7 +46,7 @@ pub struct RobotFrame {
 pub enum Projection {
     /// Looking along −x: y horizontal, z up.
     Side,
-    /// Looking down −z: y horizontal, x vertical.
+    /// Looking down −z: x horizontal, y up (as in [`table_top_view`](crate::table_top_view)).
     Top,
     /// Looking along +y (from the robot's side towards the opponent): x horizontal, z up.
     Front,
@@ -64,7 +64,7 @@ impl Projection {
     fn basis(self) -> ([f64; 3], [f64; 3]) {
         match self {
             Projection::Side => ([0.0, 1.0, 0.0], [0.0, 0.0, 1.0]),
-            Projection::Top => ([0.0, 1.0, 0.0], [1.0, 0.0, 0.0]),
+            Projection::Top => ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]),
             Projection::Front => ([1.0, 0.0, 0.0], [0.0, 0.0, 1.0]),
             Projection::Oblique {
                 azimuth_deg,
@@ -81,7 +81,7 @@ impl Projection {
     fn labels(self) -> (String, &'static str, &'static str) {
         match self {
             Projection::Side => ("side view".into(), "y [m]", "z [m]"),
-            Projection::Top => ("top view".into(), "y [m]", "x [m]"),
+            Projection::Top => ("top view".into(), "x [m]", "y [m]"),
             Projection::Front => ("front view".into(), "x [m]", "z [m]"),
             Projection::Oblique {
                 azimuth_deg,
@@ -232,7 +232,7 @@ fn finite3(p: &[f64; 3]) -> bool {
 ///     color: None,
 /// };
 /// robot_rendering(&RobotScene::new(vec![frame], vec![]), dir.path().join("fig5_4"))?;
-/// # Ok::<(), empowered_plot::PlotError>(())
+/// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 pub fn robot_rendering(scene: &RobotScene, stem: impl AsRef<Path>) -> Result<Written, PlotError> {
     check_panel_size("robot_rendering: panel_size", scene.panel_size)?;

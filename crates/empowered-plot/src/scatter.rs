@@ -354,7 +354,7 @@ impl Scene for ScatterScene<'_> {
 ///     shapes: vec![],
 /// };
 /// scatter_panels(&ScatterPanels::new(vec![panel]), dir.path().join("fig5_3"))?;
-/// # Ok::<(), empowered_plot::PlotError>(())
+/// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 pub fn scatter_panels(fig: &ScatterPanels, stem: impl AsRef<Path>) -> Result<Written, PlotError> {
     let scene = prepare(fig, "scatter_panels")?;

@@ -133,7 +133,7 @@ pub struct TableTopView {
 }
 
 impl TableTopView {
-    /// The standard table, opponent half, 320 × 380 px panels.
+    /// The standard table, opponent half, 360 × 380 px panels.
     pub fn new(panels: Vec<LandingPanel>) -> Self {
         TableTopView {
             title: None,
@@ -141,7 +141,7 @@ impl TableTopView {
             table: TableGeometry::default(),
             region: TableRegion::OpponentHalf,
             columns: 0,
-            panel_size: [320, 380],
+            panel_size: [360, 380],
         }
     }
 
@@ -169,7 +169,7 @@ impl TableTopView {
 ///     color: None,
 /// };
 /// table_top_view(&TableTopView::new(vec![panel]), dir.path().join("fig5_6"))?;
-/// # Ok::<(), empowered_plot::PlotError>(())
+/// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 pub fn table_top_view(fig: &TableTopView, stem: impl AsRef<Path>) -> Result<Written, PlotError> {
     fig.table.check("table_top_view: table")?;
@@ -194,6 +194,7 @@ pub fn table_top_view(fig: &TableTopView, stem: impl AsRef<Path>) -> Result<Writ
             b.include(q[0], q[1]);
         }
     }
+    let b = b.padded(0.03);
     let shapes = t.top_shapes();
     let panels = fig
         .panels

@@ -30,8 +30,10 @@ pub struct TrajectoryPanel {
 }
 
 /// Ball paths per setting in two projections (Fig 5.7): each setting is a column with
-/// the side view (y horizontal, z up) on top and the top view (y horizontal, x
-/// vertical) below, both equal-aspect and over the same y range, with the table.
+/// the side view (y horizontal, z up; heights stretched to fill the panel) on top and
+/// the top view (y horizontal, x vertical; equal aspect) below, both over the same y
+/// range, with the table. With y to the right and x up, the top view is the table as
+/// seen from below; the side view is the one from +x.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BallTrajectories {
     /// Figure title; `None` for none.
@@ -84,7 +86,7 @@ struct TrajScene<'a> {
 ///     .collect();
 /// let panel = TrajectoryPanel { title: "REPS".into(), paths: vec![path], target: None, color: None };
 /// ball_trajectories(&BallTrajectories::new(vec![panel]), dir.path().join("fig5_7"))?;
-/// # Ok::<(), empowered_plot::PlotError>(())
+/// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 pub fn ball_trajectories(
     fig: &BallTrajectories,
@@ -229,7 +231,7 @@ impl Scene for TrajScene<'_> {
                     y: bounds.y,
                     x_desc: "y (along table) [m]",
                     y_desc,
-                    equal_aspect: true,
+                    equal_aspect: row == 1,
                     y_fmt: None,
                     mesh: true,
                 };
