@@ -380,3 +380,18 @@ impl Scene for CurvesScene<'_> {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn symlog_round_trips_and_compresses_magnitudes() {
+        let s = YScale::SymLog { linthresh: 1.0 };
+        for y in [-1e6, -1234.5, -1.0, 0.0, 0.5, 42.0] {
+            assert!((s.inverse(s.forward(y)) - y).abs() <= 1e-9 * y.abs().max(1.0));
+        }
+        assert!((s.forward(-999.0) + 3.0).abs() < 1e-12);
+        assert_eq!(YScale::Linear.forward(-7.0), -7.0);
+    }
+}

@@ -307,3 +307,17 @@ impl Scene for DistScene<'_> {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::jitter;
+
+    #[test]
+    fn jitter_is_deterministic_and_bounded() {
+        let a: Vec<f64> = (0..100).map(|j| jitter(2, j)).collect();
+        let b: Vec<f64> = (0..100).map(|j| jitter(2, j)).collect();
+        assert_eq!(a, b);
+        assert!(a.iter().all(|v| (-1.0..1.0).contains(v)));
+        assert!(a.iter().any(|v| *v < -0.5) && a.iter().any(|v| *v > 0.5));
+    }
+}

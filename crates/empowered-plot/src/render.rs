@@ -606,3 +606,98 @@ pub(crate) fn draw_points<DB: DrawingBackend>(
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stems_get_suffixes_appended() {
+        assert_eq!(
+            with_suffix(Path::new("a/fig5.1"), "png"),
+            PathBuf::from("a/fig5.1.png")
+        );
+        assert_eq!(
+            with_suffix(Path::new("fig"), "svg"),
+            PathBuf::from("fig.svg")
+        );
+    }
+
+    #[test]
+    fn tick_labels_are_short() {
+        assert_eq!(fmt_tick(&0.0), "0");
+        assert_eq!(fmt_tick(&-150.0), "-150");
+        assert_eq!(fmt_tick(&2.5), "2.5");
+        assert_eq!(fmt_tick(&0.125), "0.125");
+        assert_eq!(fmt_tick(&-1e6), "-1e6");
+        assert_eq!(fmt_tick(&2.5e-5), "2.5e-5");
+    }
+
+    #[test]
+    fn log_tick_labels_round_to_two_digits() {
+        assert_eq!(fmt_log_tick(-9999.0), "-1e4");
+        assert_eq!(fmt_log_tick(-999_999.0), "-1e6");
+        assert_eq!(fmt_log_tick(-3161.0), "-3.2e3");
+        assert_eq!(fmt_log_tick(-99.0), "-99");
+        assert_eq!(fmt_log_tick(0.0), "0");
+    }
+
+    #[test]
+    fn equalize_gives_equal_units_per_pixel() {
+        let (x, y) = equalize([0.0, 4.0], [0.0, 1.0], (400, 200));
+        assert_eq!(x, [0.0, 4.0]);
+        assert!(((y[1] - y[0]) / 200.0 - 4.0 / 400.0).abs() < 1e-12);
+        assert!((0.5 * (y[0] + y[1]) - 0.5).abs() < 1e-12);
+        let (x, y) = equalize([0.0, 1.0], [0.0, 4.0], (400, 200));
+        assert_eq!(y, [0.0, 4.0]);
+        assert!(((x[1] - x[0]) / 400.0 - 4.0 / 200.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn finite_runs_break_at_non_finite_points() {
+        let runs = finite_runs(vec![
+            (0.0, 0.0),
+            (1.0, 1.0),
+            (f64::NAN, 0.0),
+            (2.0, f64::INFINITY),
+            (3.0, 3.0),
+        ]);
+        assert_eq!(runs, vec![vec![(0.0, 0.0), (1.0, 1.0)], vec![(3.0, 3.0)]]);
+        assert!(finite_runs(vec![(f64::NAN, 0.0)]).is_empty());
+    }
+
+    #[test]
+    fn bounds_ignore_non_finite_points_and_pad_degenerate_spans() {
+        let mut b = Bounds::empty();
+        assert!(b.is_empty());
+        b.include(1.0, 2.0);
+        b.include(f64::NAN, 5.0);
+        let p = b.padded(0.1);
+        assert!(p.x[0] < 1.0 && p.x[1] > 1.0 && p.y[0] < 2.0 && p.y[1] > 2.0);
+    }
+
+    #[test]
+    fn automatic_columns_wrap_after_four() {
+        assert_eq!(auto_columns(1, 0), 1);
+        assert_eq!(auto_columns(4, 0), 4);
+        assert_eq!(auto_columns(5, 0), 3);
+        assert_eq!(auto_columns(8, 0), 4);
+        assert_eq!(auto_columns(9, 0), 3);
+        assert_eq!(auto_columns(3, 7), 3);
+        assert_eq!(auto_columns(6, 2), 2);
+    }
+
+    #[test]
+    fn legends_wrap_into_rows_and_skip_duplicates() {
+        let mut l = Legend::default();
+        for i in 0..12 {
+            l.add(&format!("setting number {i}"), Rgb::BLACK, Swatch::Line);
+        }
+        l.add("setting number 0", Rgb::GREY, Swatch::Band);
+        l.add("", Rgb::GREY, Swatch::Band);
+        assert_eq!(l.entries.len(), 12);
+        ensure_font().unwrap();
+        assert!(legend_rows(&l.entries, 600).len() > 1);
+        assert_eq!(legend_rows(&l.entries, 100_000).len(), 1);
+    }
+}

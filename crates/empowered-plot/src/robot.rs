@@ -420,3 +420,47 @@ impl Scene for RobotDraw<'_> {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn views_are_not_mirrored() {
+        // right × up must point towards the camera for every projection.
+        for p in [
+            Projection::Side,
+            Projection::Top,
+            Projection::Front,
+            Projection::Oblique {
+                azimuth_deg: -60.0,
+                elevation_deg: 25.0,
+            },
+        ] {
+            let (r, u) = p.basis();
+            assert!((dot(r, r) - 1.0).abs() < 1e-12 && dot(r, u).abs() < 1e-12);
+            let towards_camera = cross(r, u);
+            assert!(
+                (dot(towards_camera, towards_camera) - 1.0).abs() < 1e-12,
+                "{p:?}"
+            );
+        }
+        assert_eq!(Projection::Top.project([1.0, 2.0, 3.0]), (1.0, 2.0));
+        assert_eq!(Projection::Side.project([1.0, 2.0, 3.0]), (2.0, 3.0));
+    }
+
+    #[test]
+    fn the_disc_rim_lies_on_the_disc() {
+        let d = Disc {
+            centre: [1.0, 2.0, 3.0],
+            normal: [0.0, 2.0, 1.0],
+            radius: 0.5,
+        };
+        let n = unit(d.normal);
+        for p in d.rim(12) {
+            let v = [p[0] - 1.0, p[1] - 2.0, p[2] - 3.0];
+            assert!((dot(v, v).sqrt() - 0.5).abs() < 1e-12);
+            assert!(dot(v, n).abs() < 1e-12);
+        }
+    }
+}
