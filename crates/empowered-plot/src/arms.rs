@@ -157,6 +157,7 @@ impl Scene for ArmScene<'_> {
                 equal_aspect: true,
                 y_fmt: None,
                 mesh: true,
+                y_labels: None,
             };
             let mut chart = panel_chart(cell, &panel.title, &axes)?;
             let color = panel.color.unwrap_or_else(|| palette(i)).rgb();

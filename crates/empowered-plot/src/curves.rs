@@ -339,6 +339,7 @@ impl Scene for CurvesScene<'_> {
                 equal_aspect: false,
                 y_fmt: Some(&fmt),
                 mesh: true,
+                y_labels: None,
             };
             let mut chart = panel_chart(cell, &p.panel.title, &axes)?;
             let (ylo, yhi) = (p.y[0], p.y[1]);

@@ -229,6 +229,7 @@ impl Scene for DistScene<'_> {
                         equal_aspect: false,
                         y_fmt: None,
                         mesh: true,
+                        y_labels: None,
                     };
                     let mut chart = panel_chart(cell, &g.label, &axes)?;
                     let color = g.color.unwrap_or_else(|| palette(i)).rgb();
@@ -278,6 +279,7 @@ impl Scene for DistScene<'_> {
                     equal_aspect: false,
                     y_fmt: Some(&fmt),
                     mesh: true,
+                    y_labels: Some(n),
                 };
                 let mut chart = panel_chart(&cells[0], "", &axes)?;
                 for (i, g) in self.fig.groups.iter().enumerate() {

@@ -426,6 +426,8 @@ pub(crate) struct Axes<'s> {
     pub y_fmt: Option<&'s dyn Fn(&f64) -> String>,
     /// Draw tick labels and grid (false for projections without meaningful axes).
     pub mesh: bool,
+    /// At most this many y tick labels (default 7).
+    pub y_labels: Option<usize>,
 }
 
 const MARGIN: u32 = 8;
@@ -481,7 +483,7 @@ pub(crate) fn panel_chart<'a, DB: DrawingBackend>(
             .bold_line_style(RGBColor(215, 215, 215))
             .max_light_lines(1)
             .x_labels(7)
-            .y_labels(7)
+            .y_labels(axes.y_labels.unwrap_or(7))
             .x_label_formatter(&fmt_tick);
         let default_fmt = fmt_tick;
         mesh.y_label_formatter(axes.y_fmt.unwrap_or(&default_fmt));
@@ -542,8 +544,8 @@ pub(crate) fn fmt_log_tick(v: f64) -> String {
     let e = v.abs().log10().floor() as i32;
     let m = v / 10f64.powi(e);
     let m = (m * 10.0).round() / 10.0;
-    if (m.abs() - 1.0).abs() < 1e-9 {
-        format!("{}1e{e}", if m < 0.0 { "-" } else { "" })
+    if (m.abs() - m.abs().round()).abs() < 1e-9 {
+        format!("{m:.0}e{e}")
     } else {
         format!("{m:.1}e{e}")
     }
@@ -639,6 +641,7 @@ mod tests {
         assert_eq!(fmt_log_tick(-999_999.0), "-1e6");
         assert_eq!(fmt_log_tick(-3161.0), "-3.2e3");
         assert_eq!(fmt_log_tick(-99.0), "-99");
+        assert_eq!(fmt_log_tick(-2000.0), "-2e3");
         assert_eq!(fmt_log_tick(0.0), "0");
     }
 

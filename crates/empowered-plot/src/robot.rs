@@ -348,6 +348,7 @@ impl Scene for RobotDraw<'_> {
                 equal_aspect: true,
                 y_fmt: None,
                 mesh: !oblique,
+                y_labels: None,
             };
             let mut chart = panel_chart(cell, &title, &axes)?;
             let pr = |p: &[f64; 3]| proj.project(*p);

@@ -312,6 +312,7 @@ impl Scene for ScatterScene<'_> {
                 equal_aspect: self.fig.equal_aspect,
                 y_fmt: None,
                 mesh: true,
+                y_labels: None,
             };
             let mut chart = panel_chart(cell, &panel.title, &axes)?;
             for s in &panel.shapes {

@@ -234,6 +234,7 @@ impl Scene for TrajScene<'_> {
                     equal_aspect: row == 1,
                     y_fmt: None,
                     mesh: true,
+                    y_labels: None,
                 };
                 let mut chart = panel_chart(&cells[row * n + i], &title, &axes)?;
                 for s in shapes {
