@@ -240,52 +240,68 @@ fn table_tennis(dir: &std::path::Path) -> Result<(), Box<dyn Error>> {
     Ok(())
 }
 
+/// A point on a ballistic arc from `a` to `b` with apex height `h` above the chord.
+fn arc(a: [f64; 3], b: [f64; 3], h: f64, s: f64) -> [f64; 3] {
+    [
+        a[0] + (b[0] - a[0]) * s,
+        a[1] + (b[1] - a[1]) * s,
+        a[2] + (b[2] - a[2]) * s + 4.0 * h * s * (1.0 - s),
+    ]
+}
+
 fn robot(dir: &std::path::Path) -> Result<(), Box<dyn Error>> {
-    // A stick robot hanging above the near end of the table, swinging a forehand.
-    let base = [0.0, -1.9, 1.6];
-    let frames: Vec<RobotFrame> = (0..4)
-        .map(|f| {
-            let s = f as f64 / 3.0;
-            let yaw = -1.2 + 1.9 * s;
-            let links = [0.0, 0.35, 0.35, 0.25, 0.1];
-            let mut p = base;
-            let mut joints = vec![p];
-            // Down from the base, then out towards the ball.
-            p = [p[0], p[1], p[2] - 0.25];
-            joints.push(p);
-            let pitch = 0.5 + 0.2 * s;
-            for (i, l) in links.iter().enumerate().skip(1) {
-                let a = yaw * (0.6 + 0.2 * i as f64);
-                let e = -pitch + 0.15 * i as f64;
-                p = [
-                    p[0] + l * a.cos() * e.cos(),
-                    p[1] + l * a.sin().abs() * e.cos() + 0.05,
-                    p[2] + l * e.sin(),
-                ];
-                joints.push(p);
-            }
-            let last = *joints.last().expect("joints");
-            let a = yaw;
-            let racket = Disc {
-                centre: [last[0] + 0.12 * a.cos(), last[1] + 0.05, last[2]],
-                normal: [-(a.sin()), a.cos().abs() + 0.3, 0.2],
-                radius: 0.08,
-            };
+    // A pedestal arm behind the near end of the table swinging a forehand: the
+    // shoulder turns from a backswing through the hit to the follow-through.
+    let pedestal = [0.45, -2.0, -0.76];
+    let shoulder = [0.45, -2.0, 0.45];
+    let pose = |phi: f64| {
+        let d = |a: f64, dz: f64, l: f64, p: [f64; 3]| {
+            [p[0] + l * a.cos(), p[1] + l * a.sin(), p[2] + dz]
+        };
+        let elbow = d(phi, -0.05, 0.35, shoulder);
+        let wrist = d(phi + 0.35, 0.02, 0.32, elbow);
+        let hand = d(phi + 0.6, 0.0, 0.08, wrist);
+        let racket = d(phi + 0.8, 0.0, 0.14, hand);
+        let joints = vec![pedestal, [0.45, -2.0, 0.25], shoulder, elbow, wrist, hand];
+        let a = phi + 0.8;
+        (joints, racket, [-a.sin(), a.cos(), 0.15])
+    };
+    let phis = [-0.5, 0.2, 0.75, 1.4];
+    let contact = pose(phis[2]).1;
+    let start = [0.2, 1.3, 0.3];
+    let bounce = [0.5, -0.6, 0.0];
+    let landing = [0.3, 0.9, 0.0];
+    let ball_at = |s: f64| {
+        // s in [0, 3]: incoming, after the bounce, after the hit.
+        if s <= 1.0 {
+            arc(start, bounce, 0.2, s)
+        } else if s <= 2.0 {
+            arc(bounce, contact, 0.15, s - 1.0)
+        } else {
+            arc(contact, landing, 0.35, (s - 2.0).min(1.0))
+        }
+    };
+    let frame_s = [1.55, 1.85, 2.0, 2.3];
+    let frames: Vec<RobotFrame> = phis
+        .iter()
+        .zip(frame_s)
+        .enumerate()
+        .map(|(f, (&phi, s))| {
+            let (joints, centre, normal) = pose(phi);
             RobotFrame {
-                label: format!("t = {:.2} s", 0.1 * f as f64),
+                label: format!("t = {:.2} s", 0.08 * f as f64),
                 joints,
-                racket: Some(racket),
-                ball: Some([0.55 - 0.1 * s, 0.2 - 1.55 * s, 0.35 + 0.3 * s * (1.0 - s)]),
+                racket: Some(Disc {
+                    centre,
+                    normal,
+                    radius: 0.08,
+                }),
+                ball: Some(ball_at(s)),
                 color: None,
             }
         })
         .collect();
-    let ball: Vec<[f64; 3]> = (0..=40)
-        .map(|i| {
-            let s = i as f64 / 30.0;
-            [0.55 - 0.1 * s, 0.2 - 1.55 * s, 0.35 + 0.3 * s * (1.0 - s)]
-        })
-        .collect();
+    let ball: Vec<[f64; 3]> = (0..=90).map(|i| ball_at(3.0 * i as f64 / 90.0)).collect();
     robot_rendering(
         &RobotScene::new(frames, ball)
             .with_title("Robot table tennis: a forehand strike (Fig 5.4)"),
