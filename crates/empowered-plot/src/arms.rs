@@ -5,10 +5,11 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use crate::clip;
 use crate::error::{check_finite, check_opacity, check_panel_size};
 use crate::render::{
-    auto_columns, draw_target, finite_runs, panel_chart, write_scene, Axes, Bounds, DrawResult,
-    Layout, Legend, Scene, Swatch, Written,
+    auto_columns, draw_target, panel_chart, write_scene, Axes, Bounds, DrawResult, Layout, Legend,
+    Scene, Swatch, Written,
 };
 use crate::style::{palette, Rgb};
 use crate::PlotError;
@@ -146,6 +147,10 @@ impl Scene for ArmScene<'_> {
         self.layout.size()
     }
 
+    fn ranges(&self) -> Vec<[f64; 2]> {
+        vec![self.x, self.y]
+    }
+
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
         let cells = self.layout.split(root)?;
         for (i, (cell, panel)) in cells.iter().zip(&self.fig.panels).enumerate() {
@@ -164,12 +169,11 @@ impl Scene for ArmScene<'_> {
             let line = color.mix(self.fig.opacity).stroke_width(3);
             let joint = color.mix(self.fig.opacity.max(0.4)).filled();
             for arm in &panel.arms {
-                for run in finite_runs(arm.iter().map(|p| (p[0], p[1]))) {
-                    if self.fig.show_joints {
-                        chart.draw_series(run.iter().map(|&p| Circle::new(p, 3, joint)))?;
-                    }
-                    chart.draw_series(std::iter::once(PathElement::new(run, line)))?;
+                let pts = arm.iter().map(|p| (p[0], p[1]));
+                if self.fig.show_joints {
+                    clip::circles(&mut chart, pts.clone(), 3, joint)?;
                 }
+                clip::line(&mut chart, pts, line)?;
             }
             // The base of the first posture, as a black square.
             if let Some(base) = panel
@@ -177,6 +181,7 @@ impl Scene for ArmScene<'_> {
                 .iter()
                 .filter_map(|a| a.first())
                 .find(|p| p[0].is_finite() && p[1].is_finite())
+                .filter(|p| clip::ClipBox::of(&chart).contains((p[0], p[1])))
             {
                 chart.draw_series(std::iter::once(
                     EmptyElement::at((base[0], base[1]))

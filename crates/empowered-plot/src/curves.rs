@@ -5,10 +5,11 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use crate::clip;
 use crate::error::{check_finite, check_panel_size, check_range};
 use crate::render::{
-    auto_columns, finite_runs, fmt_log_tick, fmt_tick, pad_range, panel_chart, write_scene, Axes,
-    Bounds, DrawResult, Layout, Legend, Scene, Swatch, Written,
+    auto_columns, fmt_log_tick, fmt_tick, pad_range, panel_chart, write_scene, Axes, Bounds,
+    DrawResult, Layout, Legend, Scene, Swatch, Written,
 };
 use crate::style::{palette, Rgb};
 use crate::PlotError;
@@ -319,6 +320,10 @@ impl Scene for CurvesScene<'_> {
         self.layout.size()
     }
 
+    fn ranges(&self) -> Vec<[f64; 2]> {
+        self.panels.iter().flat_map(|p| [p.x, p.y]).collect()
+    }
+
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
         let cells = self.layout.split(root)?;
         for (cell, p) in cells.iter().zip(&self.panels) {
@@ -342,8 +347,6 @@ impl Scene for CurvesScene<'_> {
                 y_labels: None,
             };
             let mut chart = panel_chart(cell, &p.panel.title, &axes)?;
-            let (ylo, yhi) = (p.y[0], p.y[1]);
-            let clamp = |v: f64| v.clamp(ylo, yhi);
             for s in p.series.iter().filter(|s| s.band) {
                 let ok = |r: &(f64, f64, f64, f64)| {
                     r.0.is_finite() && r.2.is_finite() && r.3.is_finite()
@@ -358,24 +361,15 @@ impl Scene for CurvesScene<'_> {
                         .find(|&k| !ok(&s.rows[k]))
                         .unwrap_or(s.rows.len());
                     let rows = &s.rows[start..end];
-                    let mut poly: Vec<(f64, f64)> =
-                        rows.iter().map(|r| (r.0, clamp(r.3))).collect();
-                    poly.extend(rows.iter().rev().map(|r| (r.0, clamp(r.2))));
-                    chart.draw_series(std::iter::once(Polygon::new(
-                        poly,
-                        s.color.rgb().mix(0.18).filled(),
-                    )))?;
+                    let mut poly: Vec<(f64, f64)> = rows.iter().map(|r| (r.0, r.3)).collect();
+                    poly.extend(rows.iter().rev().map(|r| (r.0, r.2)));
+                    clip::polygon(&mut chart, &poly, s.color.rgb().mix(0.18).filled())?;
                     start = end;
                 }
             }
             for s in &p.series {
-                for run in finite_runs(s.rows.iter().map(|r| (r.0, r.1))) {
-                    let run: Vec<_> = run.into_iter().map(|(x, y)| (x, clamp(y))).collect();
-                    chart.draw_series(std::iter::once(PathElement::new(
-                        run,
-                        s.color.rgb().stroke_width(2),
-                    )))?;
-                }
+                let pts = s.rows.iter().map(|r| (r.0, r.1));
+                clip::line(&mut chart, pts, s.color.rgb().stroke_width(2))?;
             }
         }
         Ok(())

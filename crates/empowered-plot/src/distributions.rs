@@ -5,6 +5,7 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use crate::clip;
 use crate::error::{check_finite, check_panel_size, check_range};
 use crate::render::{
     pad_range, panel_chart, write_scene, Axes, DrawResult, Layout, Legend, Scene, Swatch, Written,
@@ -196,6 +197,10 @@ impl Scene for DistScene<'_> {
         self.layout.size()
     }
 
+    fn ranges(&self) -> Vec<[f64; 2]> {
+        vec![self.range]
+    }
+
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
         let cells = self.layout.split(root)?;
         let [lo, hi] = self.range;
@@ -252,10 +257,8 @@ impl Scene for DistScene<'_> {
                         },
                     ))?;
                     if let Some(t) = self.fig.target {
-                        chart.draw_series(std::iter::once(PathElement::new(
-                            vec![(t, 0.0), (t, top * 1.1)],
-                            Rgb::TARGET.rgb().stroke_width(2),
-                        )))?;
+                        let target = [(t, 0.0), (t, top * 1.1)];
+                        clip::line(&mut chart, target, Rgb::TARGET.rgb().stroke_width(2))?;
                     }
                 }
             }
@@ -287,22 +290,20 @@ impl Scene for DistScene<'_> {
                     let color = g.color.unwrap_or_else(|| palette(i)).rgb();
                     let finite: Vec<f64> =
                         g.values.iter().copied().filter(|v| v.is_finite()).collect();
-                    chart.draw_series(finite.iter().enumerate().map(|(j, &v)| {
-                        Circle::new((v, row + 0.28 * jitter(i, j)), 4, color.mix(0.65).filled())
-                    }))?;
+                    let dots = finite
+                        .iter()
+                        .enumerate()
+                        .map(|(j, &v)| (v, row + 0.28 * jitter(i, j)));
+                    clip::circles(&mut chart, dots, 4, color.mix(0.65).filled())?;
                     if !finite.is_empty() {
                         let mean = finite.iter().sum::<f64>() / finite.len() as f64;
-                        chart.draw_series(std::iter::once(PathElement::new(
-                            vec![(mean, row - 0.38), (mean, row + 0.38)],
-                            BLACK.stroke_width(3),
-                        )))?;
+                        let bar = [(mean, row - 0.38), (mean, row + 0.38)];
+                        clip::line(&mut chart, bar, BLACK.stroke_width(3))?;
                     }
                 }
                 if let Some(t) = self.fig.target {
-                    chart.draw_series(std::iter::once(PathElement::new(
-                        vec![(t, -0.6), (t, n as f64 - 0.4)],
-                        Rgb::TARGET.rgb().stroke_width(2),
-                    )))?;
+                    let target = [(t, -0.6), (t, n as f64 - 0.4)];
+                    clip::line(&mut chart, target, Rgb::TARGET.rgb().stroke_width(2))?;
                 }
             }
         }

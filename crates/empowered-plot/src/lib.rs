@@ -55,6 +55,7 @@
 #![warn(missing_docs)]
 
 mod arms;
+mod clip;
 mod curves;
 mod distributions;
 mod error;

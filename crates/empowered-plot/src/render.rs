@@ -9,6 +9,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
+use crate::clip::ClipBox;
 use crate::style::{ensure_font, Marker, Rgb, FONT};
 use crate::PlotError;
 
@@ -28,6 +29,8 @@ pub(crate) type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64,
 /// A validated figure that can draw itself on any backend.
 pub(crate) trait Scene {
     fn size(&self) -> (u32, u32);
+    /// Every axis range the scene will use, checked before drawing.
+    fn ranges(&self) -> Vec<[f64; 2]>;
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB>;
 }
 
@@ -51,6 +54,19 @@ pub(crate) fn write_scene<S: Scene>(scene: &S, stem: &Path) -> Result<Written, P
             "figure size",
             format!("{w}x{h} px; use fewer panels or smaller panels"),
         ));
+    }
+    for r in scene.ranges() {
+        let span = r[1] - r[0];
+        if !(r[0].is_finite() && r[1].is_finite() && span.is_finite() && span > 0.0) {
+            return Err(PlotError::invalid(
+                "axis range",
+                format!(
+                    "[{}, {}] cannot be drawn; the data span too many orders of magnitude \
+                     (keep values within about ±1e300) or give a fixed range",
+                    r[0], r[1]
+                ),
+            ));
+        }
     }
     let png = with_suffix(stem, "png");
     let svg = with_suffix(stem, "svg");
@@ -393,7 +409,8 @@ impl Bounds {
 
 pub(crate) fn pad_range(r: [f64; 2], frac: f64) -> [f64; 2] {
     let span = r[1] - r[0];
-    if span <= f64::EPSILON * r[0].abs().max(r[1].abs()).max(1e-300) {
+    // Spans below ~1e-9 of the magnitude are beyond what the axes can resolve.
+    if span <= 1e-9 * r[0].abs().max(r[1].abs()) || span < 1e-200 {
         let d = (r[0].abs() * 0.1).max(1e-3);
         return [r[0] - d, r[1] + d];
     }
@@ -470,7 +487,14 @@ pub(crate) fn panel_chart<'a, DB: DrawingBackend>(
             let th = cell.estimate_text_size(title, &font(PANEL_TITLE_SIZE))?.1;
             th + 2 * (th / 2).min(5)
         };
-        (x, y) = equalize(x, y, (pw, ph.saturating_sub(caption_h)));
+        let (ex, ey) = equalize(x, y, (pw, ph.saturating_sub(caption_h)));
+        // Keep the unequal ranges if widening overflowed (spans near f64::MAX).
+        if ex.iter().chain(&ey).all(|v| v.is_finite())
+            && (ex[1] - ex[0]).is_finite()
+            && (ey[1] - ey[0]).is_finite()
+        {
+            (x, y) = (ex, ey);
+        }
     }
     let mut chart = build(x, y)?;
     if axes.mesh {
@@ -551,35 +575,22 @@ pub(crate) fn fmt_log_tick(v: f64) -> String {
     }
 }
 
-/// Splits a sequence of optional points into runs of consecutive finite points.
-pub(crate) fn finite_runs(points: impl IntoIterator<Item = (f64, f64)>) -> Vec<Vec<(f64, f64)>> {
-    let mut runs = vec![Vec::new()];
-    for (x, y) in points {
-        if x.is_finite() && y.is_finite() {
-            runs.last_mut().expect("runs is never empty").push((x, y));
-        } else if !runs.last().expect("runs is never empty").is_empty() {
-            runs.push(Vec::new());
-        }
-    }
-    runs.retain(|r| !r.is_empty());
-    runs
-}
-
-/// Draws a red target cross at a data coordinate.
+/// Draws a red target cross at a data coordinate (nothing if it is off the axes).
 pub(crate) fn draw_target<DB: DrawingBackend>(
     chart: &mut Chart<'_, DB>,
     at: (f64, f64),
 ) -> DrawResult<DB> {
-    chart
-        .draw_series(std::iter::once(Cross::new(
+    if ClipBox::of(chart).contains(at) {
+        chart.draw_series(std::iter::once(Cross::new(
             at,
             7,
             Rgb::TARGET.rgb().stroke_width(2),
-        )))
-        .map(|_| ())
+        )))?;
+    }
+    Ok(())
 }
 
-/// Draws markers at data coordinates, skipping non-finite points.
+/// Draws markers at data coordinates, skipping non-finite points and those off the axes.
 pub(crate) fn draw_points<DB: DrawingBackend>(
     chart: &mut Chart<'_, DB>,
     points: &[(f64, f64)],
@@ -589,10 +600,11 @@ pub(crate) fn draw_points<DB: DrawingBackend>(
     opacity: f64,
 ) -> DrawResult<DB> {
     let style = color.rgb().mix(opacity).filled();
+    let bx = ClipBox::of(chart);
     let pts = points
         .iter()
         .copied()
-        .filter(|(x, y)| x.is_finite() && y.is_finite());
+        .filter(|&(x, y)| x.is_finite() && y.is_finite() && bx.contains((x, y)));
     match marker {
         Marker::Circle => {
             chart.draw_series(pts.map(|p| Circle::new(p, r, style)))?;
@@ -654,19 +666,6 @@ mod tests {
         let (x, y) = equalize([0.0, 1.0], [0.0, 4.0], (400, 200));
         assert_eq!(y, [0.0, 4.0]);
         assert!(((x[1] - x[0]) / 400.0 - 4.0 / 200.0).abs() < 1e-12);
-    }
-
-    #[test]
-    fn finite_runs_break_at_non_finite_points() {
-        let runs = finite_runs(vec![
-            (0.0, 0.0),
-            (1.0, 1.0),
-            (f64::NAN, 0.0),
-            (2.0, f64::INFINITY),
-            (3.0, 3.0),
-        ]);
-        assert_eq!(runs, vec![vec![(0.0, 0.0), (1.0, 1.0)], vec![(3.0, 3.0)]]);
-        assert!(finite_runs(vec![(f64::NAN, 0.0)]).is_empty());
     }
 
     #[test]

@@ -5,10 +5,10 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use crate::clip;
 use crate::error::{check_finite, check_panel_size};
 use crate::render::{
-    finite_runs, panel_chart, write_scene, Axes, Bounds, DrawResult, Layout, Legend, Scene, Swatch,
-    Written,
+    panel_chart, write_scene, Axes, Bounds, DrawResult, Layout, Legend, Scene, Swatch, Written,
 };
 use crate::style::{palette, Marker, Rgb};
 use crate::table::{TableGeometry, NET, TABLE_EDGE, TABLE_FILL};
@@ -335,6 +335,10 @@ impl Scene for RobotDraw<'_> {
         self.layout.size()
     }
 
+    fn ranges(&self) -> Vec<[f64; 2]> {
+        self.bounds.iter().flat_map(|b| [b.x, b.y]).collect()
+    }
+
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
         let cells = self.layout.split(root)?;
         for ((cell, &proj), b) in cells.iter().zip(&self.scene.projections).zip(&self.bounds) {
@@ -355,66 +359,38 @@ impl Scene for RobotDraw<'_> {
             if let Some(t) = &self.scene.table {
                 let (surface, net) = table_polys(t);
                 for (poly, fill, alpha) in [(surface, TABLE_FILL, 1.0), (net, NET, 0.35)] {
-                    let poly: Vec<_> = poly.iter().map(pr).collect();
-                    chart.draw_series(std::iter::once(Polygon::new(
-                        poly.clone(),
-                        fill.rgb().mix(alpha).filled(),
-                    )))?;
-                    let mut outline = poly;
-                    outline.push(outline[0]);
-                    chart.draw_series(std::iter::once(PathElement::new(
-                        outline,
-                        TABLE_EDGE.rgb().stroke_width(1),
-                    )))?;
+                    let mut poly: Vec<_> = poly.iter().map(pr).collect();
+                    clip::polygon(&mut chart, &poly, fill.rgb().mix(alpha).filled())?;
+                    poly.push(poly[0]);
+                    clip::line(&mut chart, poly, TABLE_EDGE.rgb().stroke_width(1))?;
                 }
             }
-            let path = self.scene.ball_path.iter().map(|p| {
-                if finite3(p) {
-                    pr(p)
-                } else {
-                    (f64::NAN, f64::NAN)
-                }
-            });
-            for run in finite_runs(path) {
-                chart.draw_series(std::iter::once(PathElement::new(
-                    run,
-                    Rgb::GREY.rgb().stroke_width(1),
-                )))?;
-            }
+            let nan = (f64::NAN, f64::NAN);
+            let path = self
+                .scene
+                .ball_path
+                .iter()
+                .map(|p| if finite3(p) { pr(p) } else { nan });
+            clip::line(&mut chart, path, Rgb::GREY.rgb().stroke_width(1))?;
             for (i, f) in self.scene.frames.iter().enumerate() {
                 let c = f.color.unwrap_or_else(|| palette(i)).rgb();
-                let chain = f.joints.iter().map(|p| {
-                    if finite3(p) {
-                        pr(p)
-                    } else {
-                        (f64::NAN, f64::NAN)
-                    }
-                });
-                for run in finite_runs(chain) {
-                    chart.draw_series(std::iter::once(PathElement::new(
-                        run.clone(),
-                        c.stroke_width(4),
-                    )))?;
-                    chart
-                        .draw_series(run.into_iter().map(|p| Circle::new(p, 4, BLACK.filled())))?;
-                }
+                let chain: Vec<_> = f
+                    .joints
+                    .iter()
+                    .map(|p| if finite3(p) { pr(p) } else { nan })
+                    .collect();
+                clip::line(&mut chart, chain.iter().copied(), c.stroke_width(4))?;
+                clip::circles(&mut chart, chain, 4, BLACK.filled())?;
                 if let Some(d) = &f.racket {
                     let mut rim: Vec<_> = d.rim(48).iter().map(pr).collect();
-                    chart.draw_series(std::iter::once(Polygon::new(
-                        rim.clone(),
-                        c.mix(0.45).filled(),
-                    )))?;
+                    clip::polygon(&mut chart, &rim, c.mix(0.45).filled())?;
                     rim.push(rim[0]);
-                    chart.draw_series(std::iter::once(PathElement::new(rim, c.stroke_width(2))))?;
+                    clip::line(&mut chart, rim, c.stroke_width(2))?;
                 }
                 if let Some(ball) = f.ball.filter(finite3) {
-                    let p = pr(&ball);
-                    chart.draw_series(std::iter::once(Circle::new(
-                        p,
-                        5,
-                        RGBColor(250, 200, 40).filled(),
-                    )))?;
-                    chart.draw_series(std::iter::once(Circle::new(p, 5, BLACK.stroke_width(1))))?;
+                    let p = [pr(&ball)];
+                    clip::circles(&mut chart, p, 5, RGBColor(250, 200, 40).filled())?;
+                    clip::circles(&mut chart, p, 5, BLACK.stroke_width(1))?;
                 }
             }
         }

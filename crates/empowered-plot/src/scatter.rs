@@ -5,10 +5,11 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use crate::clip;
 use crate::error::{check_finite, check_opacity, check_panel_size, check_range};
 use crate::render::{
-    auto_columns, draw_points, draw_target, finite_runs, panel_chart, write_scene, Axes, Bounds,
-    Chart, DrawResult, Layout, Legend, Scene, Swatch, Written,
+    auto_columns, draw_points, draw_target, panel_chart, write_scene, Axes, Bounds, Chart,
+    DrawResult, Layout, Legend, Scene, Swatch, Written,
 };
 use crate::style::{palette, Marker, Rgb};
 use crate::PlotError;
@@ -269,15 +270,18 @@ pub(crate) fn draw_shape<DB: DrawingBackend>(
             stroke,
             width,
         } => {
-            let corners = [(min[0], min[1]), (max[0], max[1])];
             if let Some(f) = fill {
-                chart.draw_series(std::iter::once(Rectangle::new(corners, f.rgb().filled())))?;
+                clip::rect(chart, (min[0], min[1]), (max[0], max[1]), f.rgb().filled())?;
             }
             if let Some(s) = stroke {
-                chart.draw_series(std::iter::once(Rectangle::new(
-                    corners,
-                    s.rgb().stroke_width(*width),
-                )))?;
+                let outline = [
+                    (min[0], min[1]),
+                    (max[0], min[1]),
+                    (max[0], max[1]),
+                    (min[0], max[1]),
+                    (min[0], min[1]),
+                ];
+                clip::line(chart, outline, s.rgb().stroke_width(*width))?;
             }
         }
         Shape::Line {
@@ -285,12 +289,8 @@ pub(crate) fn draw_shape<DB: DrawingBackend>(
             color,
             width,
         } => {
-            for run in finite_runs(points.iter().map(|p| (p[0], p[1]))) {
-                chart.draw_series(std::iter::once(PathElement::new(
-                    run,
-                    color.rgb().stroke_width(*width),
-                )))?;
-            }
+            let pts = points.iter().map(|p| (p[0], p[1]));
+            clip::line(chart, pts, color.rgb().stroke_width(*width))?;
         }
     }
     Ok(())
@@ -299,6 +299,10 @@ pub(crate) fn draw_shape<DB: DrawingBackend>(
 impl Scene for ScatterScene<'_> {
     fn size(&self) -> (u32, u32) {
         self.layout.size()
+    }
+
+    fn ranges(&self) -> Vec<[f64; 2]> {
+        self.ranges.iter().flat_map(|&(x, y)| [x, y]).collect()
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {

@@ -5,10 +5,11 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use crate::clip;
 use crate::error::{check_finite, check_opacity, check_panel_size};
 use crate::render::{
-    draw_target, finite_runs, panel_chart, write_scene, Axes, Bounds, DrawResult, Layout, Legend,
-    Scene, Swatch, Written,
+    draw_target, panel_chart, write_scene, Axes, Bounds, DrawResult, Layout, Legend, Scene, Swatch,
+    Written,
 };
 use crate::scatter::{draw_shape, Shape};
 use crate::style::{palette, Rgb};
@@ -162,6 +163,10 @@ impl Scene for TrajScene<'_> {
         self.layout.size()
     }
 
+    fn ranges(&self) -> Vec<[f64; 2]> {
+        vec![self.side.x, self.side.y, self.top.x, self.top.y]
+    }
+
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
         let cells = self.layout.split(root)?;
         let n = self.fig.panels.len();
@@ -252,9 +257,7 @@ impl Scene for TrajScene<'_> {
                             (f64::NAN, f64::NAN)
                         }
                     });
-                    for run in finite_runs(proj) {
-                        chart.draw_series(std::iter::once(PathElement::new(run, style)))?;
-                    }
+                    clip::line(&mut chart, proj, style)?;
                 }
                 if let Some(q) = panel.target {
                     let at = if row == 0 { (q[1], cz) } else { (q[1], q[0]) };
