@@ -224,7 +224,7 @@ fn draw_swatch<DB: DrawingBackend>(
             ))
         }
         Swatch::Marker(m) => draw_marker(area, m, (x + w / 2, y), 5, c.filled()),
-        Swatch::Cross => area.draw(&Cross::new((x + w / 2, y), 6, c.stroke_width(3))),
+        Swatch::Cross => area.draw(&Cross::new((x + w / 2, y), 6, c.stroke_width(2))),
     }
 }
 
