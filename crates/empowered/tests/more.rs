@@ -228,7 +228,7 @@ fn every_update_respects_the_kl_and_entropy_bounds() {
     let cases = 300;
     for case in 0..cases {
         let mut r = stream(77, &[case]);
-        let d = 1 + (case as usize % 6);
+        let d = 1 + (case as usize % 10);
         let epsilon = 10f64.powf(r.random_range(-2.0..0.3));
         let gamma = r.random_range(0.5..=1.0);
         let h0 = r.random_range(-60.0..0.0);
@@ -532,4 +532,48 @@ fn same_seed_gives_identical_runs() {
     assert_eq!(a, b);
     assert_eq!(ra, rb);
     assert_ne!(a, run(10).0);
+}
+
+#[test]
+fn an_entropy_floor_above_the_current_entropy_is_met_or_the_update_is_rejected() {
+    let d = 3;
+    let init = Gaussian::isotropic(vec![0.0; d], 1e-4).unwrap();
+    let h = init.entropy();
+    // Floor 2 nats above the entropy and γ = 0.5: the bound is H + 1, which needs the
+    // variances to grow by e^{2/3} at the least; that costs KL ≥ 0.42 however the mean
+    // moves.
+    let config = |epsilon| MoreConfig {
+        epsilon,
+        gamma: 0.5,
+        h0: h + 2.0,
+        population_size: Some(20),
+        ..MoreConfig::default()
+    };
+    let rewards_for =
+        |thetas: &[Vec<f64>]| -> Vec<f64> { thetas.iter().map(|t| -sphere(t)).collect() };
+
+    let mut tight = More::new(init.clone(), config(0.05)).unwrap();
+    let thetas = tight.ask();
+    let report = tight
+        .tell(&Batch::new(&thetas, &rewards_for(&thetas)))
+        .unwrap();
+    assert_eq!(report.solver_status, SolverStatus::Rejected);
+    assert!(
+        report.notes.iter().any(|n| n.contains("kept")),
+        "{:?}",
+        report.notes
+    );
+    assert_eq!(tight.distribution(), &init);
+
+    let mut loose = More::new(init.clone(), config(0.5)).unwrap();
+    let thetas = loose.ask();
+    let beta = loose.entropy_target();
+    assert!((beta - (h + 1.0)).abs() < 1e-12);
+    let report = loose
+        .tell(&Batch::new(&thetas, &rewards_for(&thetas)))
+        .unwrap();
+    assert_ne!(report.solver_status, SolverStatus::Rejected);
+    assert!(loose.distribution().entropy() >= beta - 1e-8);
+    assert!(report.omega.unwrap() > 0.0);
+    assert!(report.kl <= 0.5 * (1.0 + 1e-3));
 }
