@@ -2,13 +2,26 @@
 //!
 //! Each update fits a quadratic surrogate R(θ) ≈ θᵀAθ + aᵀθ + a₀ to a pool of recent
 //! samples, projects A to be negative definite and moves the Gaussian to the maximiser
-//! of E_π[R] subject to
+//! of the expected surrogate value under π subject to
 //!
 //! * KL(π_new ‖ π_old) ≤ ε, and
 //! * H(π_new) ≥ β with β = γ·(H(π_old) − h0) + h0 (`gamma` = γ ∈ (0, 1], `h0` the floor).
 //!
 //! With γ = 1 the entropy may not fall at all; with γ < 1 the bound approaches h0
-//! geometrically.
+//! geometrically. If H(π_old) < h0 the bound asks for more entropy than π_old has; when
+//! the KL bound does not allow that, the update is rejected.
+//!
+//! # The surrogate
+//!
+//! R has no factor ½ on the quadratic term, hence the −2A below. It is fitted to the
+//! pool (the most recent `pool_size` samples, oldest dropped first) by ridge regression
+//! on whitened parameters x = L⁻¹(θ − m), with L the Cholesky factor of the current
+//! covariance, and standardised rewards. The features are 1, x_i and x_i·x_j for i ≤ j,
+//! each monomial once, so the symmetric curvature takes A_ij = A_ji = c_ij/2 from the
+//! cross coefficient c_ij. The curvature is projected onto the negative-definite matrices
+//! by clamping its eigenvalues to at most −1e-8 (in whitened, standardised units), and
+//! mapped back to θ-space and reward units. Multipliers in the report are in reward
+//! units.
 //!
 //! # The dual
 //!
@@ -963,7 +976,17 @@ impl SearchAlgorithm for More {
             return Ok(report);
         }
         let (thetas, rewards): (Vec<Vec<f64>>, Vec<f64>) = self.pool.iter().cloned().unzip();
-        let fit = fit_whitened(&thetas, &rewards, &old, self.config.ridge)?.into_fit(&old);
+        // The batch itself was valid, so a failed fit is a rejected update, not an error.
+        let fit = match fit_whitened(&thetas, &rewards, &old, self.config.ridge) {
+            Ok(raw) => raw.into_fit(&old),
+            Err(e) => {
+                report.solver_status = SolverStatus::Rejected;
+                report
+                    .notes
+                    .push(format!("{e}; the old distribution is kept"));
+                return Ok(report);
+            }
+        };
         report.notes.extend(fit.notes.iter().cloned());
         let beta = self.entropy_target();
         let dual = MoreDual::from_whitened(&old, &fit.whitened, self.config.epsilon, beta);
