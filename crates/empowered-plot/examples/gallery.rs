@@ -129,6 +129,8 @@ fn arms(dir: &std::path::Path) -> Result<(), Box<dyn Error>> {
             color: Some(empowered_plot::palette(k)),
         });
     }
+    // Baselines on the top row, Empowered Skills below, as in the thesis.
+    arm_panels.insert(2, ArmPanel::blank());
     let mut fig = ArmPostures::new(arm_panels).with_title("Final arm postures (Fig 5.2)");
     fig.columns = 3;
     arm_postures(&fig, dir.join("fig5_2_arm_postures"))?;

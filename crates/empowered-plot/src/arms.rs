@@ -34,7 +34,7 @@ pub struct ArmPanel {
 pub struct ArmPostures {
     /// Figure title; `None` for none.
     pub title: Option<String>,
-    /// One panel per setting, row-major.
+    /// One panel per setting, row-major; [`ArmPanel::blank`] leaves a cell empty.
     pub panels: Vec<ArmPanel>,
     /// Panels per row; 0 chooses up to four.
     pub columns: usize,
@@ -48,6 +48,18 @@ pub struct ArmPostures {
     pub opacity: f64,
     /// Draw a dot at every joint.
     pub show_joints: bool,
+}
+
+impl ArmPanel {
+    /// A blank panel: an empty cell in the grid, e.g. to start the next row early.
+    pub fn blank() -> Self {
+        ArmPanel::default()
+    }
+
+    /// True for a panel without title, postures and target, which leaves its cell empty.
+    pub fn is_blank(&self) -> bool {
+        self.title.is_empty() && self.arms.is_empty() && self.target.is_none()
+    }
 }
 
 impl ArmPostures {
@@ -154,6 +166,9 @@ impl Scene for ArmScene<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
         let cells = self.layout.split(root)?;
         for (i, (cell, panel)) in cells.iter().zip(&self.fig.panels).enumerate() {
+            if panel.is_blank() {
+                continue;
+            }
             let axes = Axes {
                 x: self.x,
                 y: self.y,

@@ -113,12 +113,28 @@ pub struct ScatterPanel {
     pub shapes: Vec<Shape>,
 }
 
+impl ScatterPanel {
+    /// A blank panel: an empty cell in the grid, e.g. to start the next row early.
+    pub fn blank() -> Self {
+        ScatterPanel::default()
+    }
+
+    /// True for a panel without title, sets, target and shapes, which leaves its cell
+    /// empty.
+    pub fn is_blank(&self) -> bool {
+        self.title.is_empty()
+            && self.sets.is_empty()
+            && self.target.is_none()
+            && self.shapes.is_empty()
+    }
+}
+
 /// A grid of scatter panels with a shared legend (Fig 5.3).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ScatterPanels {
     /// Figure title; `None` for none.
     pub title: Option<String>,
-    /// The panels in row-major order.
+    /// The panels in row-major order; [`ScatterPanel::blank`] leaves a cell empty.
     pub panels: Vec<ScatterPanel>,
     /// x-axis label with unit.
     pub x_label: String,
@@ -308,6 +324,9 @@ impl Scene for ScatterScene<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
         let cells = self.layout.split(root)?;
         for ((cell, panel), &(x, y)) in cells.iter().zip(&self.fig.panels).zip(&self.ranges) {
+            if panel.is_blank() {
+                continue;
+            }
             let axes = Axes {
                 x,
                 y,

@@ -115,12 +115,24 @@ pub struct LandingPanel {
     pub color: Option<Rgb>,
 }
 
+impl LandingPanel {
+    /// A blank panel: an empty cell in the grid, e.g. to start the next row early.
+    pub fn blank() -> Self {
+        LandingPanel::default()
+    }
+
+    /// True for a panel without title, points and target, which leaves its cell empty.
+    pub fn is_blank(&self) -> bool {
+        self.title.is_empty() && self.points.is_empty() && self.target.is_none()
+    }
+}
+
 /// A top view of the table per setting with the ball's landing points (Figs 5.6, 5.9).
 #[derive(Debug, Clone, PartialEq)]
 pub struct TableTopView {
     /// Figure title; `None` for none.
     pub title: Option<String>,
-    /// One panel per setting.
+    /// One panel per setting; [`LandingPanel::blank`] leaves a cell empty.
     pub panels: Vec<LandingPanel>,
     /// The table.
     pub table: TableGeometry,
@@ -200,12 +212,17 @@ pub fn table_top_view(fig: &TableTopView, stem: impl AsRef<Path>) -> Result<Writ
         .panels
         .iter()
         .enumerate()
-        .map(|(i, p)| ScatterPanel {
-            title: p.title.clone(),
-            sets: vec![PointSet::new("", p.points.clone())
-                .with_color(p.color.unwrap_or_else(|| palette(i)))],
-            target: p.target,
-            shapes: shapes.clone(),
+        .map(|(i, p)| {
+            if p.is_blank() {
+                return ScatterPanel::blank();
+            }
+            ScatterPanel {
+                title: p.title.clone(),
+                sets: vec![PointSet::new("", p.points.clone())
+                    .with_color(p.color.unwrap_or_else(|| palette(i)))],
+                target: p.target,
+                shapes: shapes.clone(),
+            }
         })
         .collect();
     let scatter = ScatterPanels {

@@ -183,6 +183,9 @@ fn arm_postures_write_png_and_svg() {
     let mut fig = arm_fig();
     fig.panels[1].arms[2][3] = [f64::NAN, 0.0];
     check_written(&arm_postures(&fig, dir.path().join("arms")).unwrap());
+    fig.panels.insert(1, ArmPanel::blank());
+    assert!(fig.panels[1].is_blank() && !fig.panels[0].is_blank());
+    check_written(&arm_postures(&fig, dir.path().join("arms_blank")).unwrap());
 }
 
 #[test]
@@ -261,6 +264,8 @@ fn scatter_panels_write_png_and_svg() {
     let mut fig = scatter_fig();
     fig.panels[0].sets[0].points.push([f64::NAN, 1.0]);
     check_written(&scatter_panels(&fig, dir.path().join("s")).unwrap());
+    fig.panels.insert(0, ScatterPanel::blank());
+    check_written(&scatter_panels(&fig, dir.path().join("s_blank")).unwrap());
     fig.equal_aspect = false;
     fig.shared_axes = false;
     fig.x_range = Some([-1.0, 3.0]);
@@ -325,6 +330,9 @@ fn landing_fig() -> TableTopView {
 fn table_top_view_writes_png_and_svg() {
     let dir = tempfile::tempdir().unwrap();
     check_written(&table_top_view(&landing_fig(), dir.path().join("t")).unwrap());
+    let mut fig = landing_fig();
+    fig.panels.insert(1, LandingPanel::blank());
+    check_written(&table_top_view(&fig, dir.path().join("t_blank")).unwrap());
     let mut fig = landing_fig();
     fig.region = TableRegion::Full;
     fig.table.centre = [0.0, 1.37, 0.76];
