@@ -178,6 +178,7 @@ impl Scene for ArmScene<'_> {
                 y_fmt: None,
                 mesh: true,
                 y_labels: None,
+                y_label_area: None,
             };
             let mut chart = panel_chart(cell, &panel.title, &axes)?;
             let color = panel.color.unwrap_or_else(|| palette(i)).rgb();

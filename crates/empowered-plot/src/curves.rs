@@ -345,6 +345,7 @@ impl Scene for CurvesScene<'_> {
                 y_fmt: Some(&fmt),
                 mesh: true,
                 y_labels: None,
+                y_label_area: None,
             };
             let mut chart = panel_chart(cell, &p.panel.title, &axes)?;
             for s in p.series.iter().filter(|s| s.band) {

@@ -8,7 +8,8 @@ use plotters::prelude::*;
 use crate::clip;
 use crate::error::{check_finite, check_panel_size, check_range};
 use crate::render::{
-    pad_range, panel_chart, write_scene, Axes, DrawResult, Layout, Legend, Scene, Swatch, Written,
+    pad_range, panel_chart, text_width, write_scene, Axes, DrawResult, Layout, Legend, Scene,
+    Swatch, Written, TICK_SIZE,
 };
 use crate::style::{palette, Rgb};
 use crate::PlotError;
@@ -235,6 +236,7 @@ impl Scene for DistScene<'_> {
                         y_fmt: None,
                         mesh: true,
                         y_labels: None,
+                        y_label_area: None,
                     };
                     let mut chart = panel_chart(cell, &g.label, &axes)?;
                     let color = g.color.unwrap_or_else(|| palette(i)).rgb();
@@ -265,6 +267,11 @@ impl Scene for DistScene<'_> {
             DistributionStyle::Strip => {
                 let n = self.fig.groups.len();
                 let labels: Vec<&str> = self.fig.groups.iter().map(|g| g.label.as_str()).collect();
+                let label_w = labels
+                    .iter()
+                    .map(|l| text_width(l, TICK_SIZE))
+                    .max()
+                    .unwrap_or(0);
                 // Row i sits at y = n - 1 - i, so the first group is on top.
                 let fmt = move |y: &f64| {
                     let r = y.round();
@@ -283,6 +290,7 @@ impl Scene for DistScene<'_> {
                     y_fmt: Some(&fmt),
                     mesh: true,
                     y_labels: Some(n),
+                    y_label_area: Some(label_w.clamp(40, 400) + 24),
                 };
                 let mut chart = panel_chart(&cells[0], "", &axes)?;
                 for (i, g) in self.fig.groups.iter().enumerate() {

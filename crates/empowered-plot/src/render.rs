@@ -119,7 +119,17 @@ pub(crate) fn font(size: u32) -> TextStyle<'static> {
     (FONT, size).into_font().color(&BLACK)
 }
 
-fn text_width(text: &str, size: u32) -> u32 {
+/// The largest font size up to `size` (but at least 9) at which `text` fits `width`.
+pub(crate) fn fitting_size(text: &str, size: u32, width: u32) -> u32 {
+    let w = text_width(text, size);
+    if w <= width || w == 0 {
+        size
+    } else {
+        ((size as u64 * width as u64 / w as u64) as u32).max(9)
+    }
+}
+
+pub(crate) fn text_width(text: &str, size: u32) -> u32 {
     (FONT, size)
         .into_font()
         .box_size(text)
@@ -338,7 +348,8 @@ impl Layout {
             let (w, _) = top.dim_in_pixel();
             top.draw_text(
                 t,
-                &font(TITLE_SIZE).pos(Pos::new(HPos::Center, VPos::Center)),
+                &font(fitting_size(t, TITLE_SIZE, w.saturating_sub(16)))
+                    .pos(Pos::new(HPos::Center, VPos::Center)),
                 ((w / 2) as i32, (self.title_h / 2 + 2) as i32),
             )?;
         }
@@ -445,6 +456,8 @@ pub(crate) struct Axes<'s> {
     pub mesh: bool,
     /// At most this many y tick labels (default 7).
     pub y_labels: Option<usize>,
+    /// Width of the y label area in pixels (default 74).
+    pub y_label_area: Option<u32>,
 }
 
 const MARGIN: u32 = 8;
@@ -457,15 +470,20 @@ pub(crate) fn panel_chart<'a, DB: DrawingBackend>(
     title: &str,
     axes: &Axes<'_>,
 ) -> Result<Chart<'a, DB>, DrawingAreaErrorKind<DB::ErrorType>> {
+    let y_area = axes.y_label_area.unwrap_or(Y_LABEL_AREA);
+    let title_size = fitting_size(
+        title,
+        PANEL_TITLE_SIZE,
+        cell.dim_in_pixel().0.saturating_sub(24),
+    );
     let build = |x: [f64; 2], y: [f64; 2]| {
         let mut b = ChartBuilder::on(cell);
         b.margin(MARGIN).margin_right(MARGIN + 12);
         if !title.is_empty() {
-            b.caption(title, font(PANEL_TITLE_SIZE));
+            b.caption(title, font(title_size));
         }
         if axes.mesh {
-            b.x_label_area_size(X_LABEL_AREA)
-                .y_label_area_size(Y_LABEL_AREA);
+            b.x_label_area_size(X_LABEL_AREA).y_label_area_size(y_area);
         }
         b.build_cartesian_2d(x[0]..x[1], y[0]..y[1])
     };
@@ -475,8 +493,7 @@ pub(crate) fn panel_chart<'a, DB: DrawingBackend>(
         let mut b = ChartBuilder::on(cell);
         b.margin(MARGIN).margin_right(MARGIN + 12);
         if axes.mesh {
-            b.x_label_area_size(X_LABEL_AREA)
-                .y_label_area_size(Y_LABEL_AREA);
+            b.x_label_area_size(X_LABEL_AREA).y_label_area_size(y_area);
         }
         let probe = b.build_cartesian_2d(0f64..1f64, 0f64..1f64)?;
         let (pw, ph) = probe.plotting_area().dim_in_pixel();
@@ -484,7 +501,7 @@ pub(crate) fn panel_chart<'a, DB: DrawingBackend>(
             0
         } else {
             // `DrawingArea::titled` reserves the text height plus twice its padding.
-            let th = cell.estimate_text_size(title, &font(PANEL_TITLE_SIZE))?.1;
+            let th = cell.estimate_text_size(title, &font(title_size))?.1;
             th + 2 * (th / 2).min(5)
         };
         let (ex, ey) = equalize(x, y, (pw, ph.saturating_sub(caption_h)));

@@ -353,6 +353,7 @@ impl Scene for RobotDraw<'_> {
                 y_fmt: None,
                 mesh: !oblique,
                 y_labels: None,
+                y_label_area: None,
             };
             let mut chart = panel_chart(cell, &title, &axes)?;
             let pr = |p: &[f64; 3]| proj.project(*p);

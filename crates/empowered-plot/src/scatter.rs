@@ -336,6 +336,7 @@ impl Scene for ScatterScene<'_> {
                 y_fmt: None,
                 mesh: true,
                 y_labels: None,
+                y_label_area: None,
             };
             let mut chart = panel_chart(cell, &panel.title, &axes)?;
             for s in &panel.shapes {

@@ -240,6 +240,7 @@ impl Scene for TrajScene<'_> {
                     y_fmt: None,
                     mesh: true,
                     y_labels: None,
+                    y_label_area: None,
                 };
                 let mut chart = panel_chart(&cells[row * n + i], &title, &axes)?;
                 for s in shapes {
