@@ -134,6 +134,7 @@ fn arms(dir: &std::path::Path) -> Result<(), Box<dyn Error>> {
     let mut fig = ArmPostures::new(arm_panels).with_title("Final arm postures (Fig 5.2)");
     fig.columns = 3;
     arm_postures(&fig, dir.join("fig5_2_arm_postures"))?;
+    scatter.insert(2, ScatterPanel::blank());
     let mut fig =
         ScatterPanels::new(scatter).with_title("Middle joint (outcome) and end effector (Fig 5.3)");
     fig.columns = 3;
@@ -224,6 +225,20 @@ fn table_tennis(dir: &std::path::Path) -> Result<(), Box<dyn Error>> {
     table_top_view(
         &TableTopView::new(top).with_title("Impact locations on the opponent half (Fig 5.6)"),
         dir.join("fig5_6_table_top_view"),
+    )?;
+    // The impact-speed experiment: small spread on the table (Fig 5.9).
+    let speed_top: Vec<LandingPanel> = TT
+        .iter()
+        .map(|&(label, spread)| LandingPanel {
+            title: label.to_string(),
+            points: landings(&mut g, 0.15 * spread),
+            target: Some(target),
+            color: None,
+        })
+        .collect();
+    table_top_view(
+        &TableTopView::new(speed_top).with_title("Impact locations, speed experiment (Fig 5.9)"),
+        dir.join("fig5_9_table_top_view"),
     )?;
     ball_trajectories(
         &BallTrajectories::new(traj).with_title("Ball trajectories (Fig 5.7)"),
