@@ -230,7 +230,11 @@ impl Scene for DistScene<'_> {
                     let axes = Axes {
                         x: self.range,
                         y: [0.0, top * 1.1],
-                        x_desc: &self.fig.value_label,
+                        x_desc: if i + 1 == counts.len() {
+                            &self.fig.value_label
+                        } else {
+                            ""
+                        },
                         y_desc: "count",
                         equal_aspect: false,
                         y_fmt: None,
