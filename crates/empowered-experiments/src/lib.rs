@@ -5,6 +5,7 @@
 
 pub mod config;
 pub mod experiment;
+pub mod offline;
 pub mod runner;
 pub mod store;
 
@@ -43,3 +44,5 @@ pub enum ExperimentError {
     #[error("{0}")]
     Io(String),
 }
+
+pub mod reproduce;

@@ -1,0 +1,224 @@
+//! `empowered update`: one update from a JSON batch, for rollouts that happen elsewhere
+//! (a real robot, another simulator). The format is documented in `docs/update-format.md`.
+
+use empowered::{
+    empowered_update, reps_update, Batch, BoxRegion, EmpoweredConfig, FeatureConfig, Gaussian,
+    GaussianRepr, Matching, OutcomeSpace, QuadratureConfig, RepsConfig, SolverStatus, UpdateReport,
+};
+use serde::{Deserialize, Serialize};
+
+use crate::ExperimentError;
+
+/// One evaluated sample.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SampleIn {
+    /// Parameters θ.
+    pub theta: Vec<f64>,
+    /// Reward r.
+    pub reward: f64,
+    /// Outcome o (needed by `"empowered"`; a one-element category index with `categories`).
+    #[serde(default)]
+    pub outcome: Option<Vec<f64>>,
+}
+
+/// Pinned RBF features φ_i(o) = exp(−‖o − c_i‖²/(2·w_i²)).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FeaturesIn {
+    /// Centres c_i.
+    pub centers: Vec<Vec<f64>>,
+    /// Widths w_i; without them the median rule is used.
+    #[serde(default)]
+    pub widths: Option<Vec<f64>>,
+}
+
+/// The input document.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UpdateInput {
+    /// `"reps"` or `"empowered"`.
+    pub algorithm: String,
+    /// KL bound ε (default 0.5).
+    #[serde(default = "default_epsilon")]
+    pub epsilon: f64,
+    /// Outcome-entropy weight β (Empowered Skills; default 0).
+    #[serde(default)]
+    pub beta: f64,
+    /// The search distribution that drew the samples.
+    pub distribution: GaussianRepr,
+    /// The evaluated samples.
+    pub samples: Vec<SampleIn>,
+    /// The bounded outcome region (continuous outcomes).
+    #[serde(default)]
+    pub outcome_space: Option<BoxIn>,
+    /// Finite outcomes: the number of categories (instead of `outcome_space`).
+    #[serde(default)]
+    pub categories: Option<usize>,
+    /// Pinned features.
+    #[serde(default)]
+    pub features: Option<FeaturesIn>,
+    /// Number of RBF centres drawn from the outcomes (default 20).
+    #[serde(default)]
+    pub feature_count: Option<usize>,
+    /// Grid resolution per dimension (default 64).
+    #[serde(default)]
+    pub grid_points_per_dim: Option<usize>,
+    /// Feature matching (default exact).
+    #[serde(default)]
+    pub matching: Option<Matching>,
+    /// Seed of the centre draw (default 0).
+    #[serde(default)]
+    pub seed: u64,
+    /// Iteration index, part of the centre-draw stream (default 0).
+    #[serde(default)]
+    pub iteration: usize,
+}
+
+/// The outcome box.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoxIn {
+    /// Lower corner.
+    pub lower: Vec<f64>,
+    /// Upper corner.
+    pub upper: Vec<f64>,
+}
+
+fn default_epsilon() -> f64 {
+    0.5
+}
+
+/// The output document.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct UpdateOutput {
+    /// The updated distribution.
+    pub distribution: GaussianRepr,
+    /// Normalised weights (sum 1), one per sample.
+    pub weights: Vec<f64>,
+    /// η in reward units.
+    pub eta: f64,
+    /// μ in reward units (empty for REPS).
+    pub mu: Vec<f64>,
+    /// KL of the weights to uniform (≤ ε).
+    pub kl: f64,
+    /// Feature-matching residual (0 for REPS).
+    pub feature_residual: f64,
+    /// Whether the dual solve converged (false for iteration limits and fallbacks;
+    /// a bound on ν counts as converged to the bounded optimum).
+    pub converged: bool,
+    /// The full update report.
+    pub report: UpdateReport,
+}
+
+/// Runs one update described by a JSON document and returns the JSON answer.
+///
+/// ```
+/// let input = r#"{"algorithm": "reps", "epsilon": 0.5,
+///   "distribution": {"mean": [0.0], "cov": [[1.0]]},
+///   "samples": [{"theta": [0.1], "reward": 1.0}, {"theta": [-0.3], "reward": 0.2}, {"theta": [0.5], "reward": 0.7}]}"#;
+/// let out = empowered_experiments::offline::update_json(input).unwrap();
+/// assert!(out.contains("\"weights\""));
+/// assert!(empowered_experiments::offline::update_json("{}").is_err());
+/// ```
+pub fn update_json(text: &str) -> Result<String, ExperimentError> {
+    let input: UpdateInput = serde_json::from_str(text)
+        .map_err(|e| ExperimentError::Config(format!("the update input is not valid: {e}")))?;
+    let out = update(&input)?;
+    serde_json::to_string_pretty(&out).map_err(|e| ExperimentError::Io(e.to_string()))
+}
+
+/// Runs one update on a parsed input.
+pub fn update(input: &UpdateInput) -> Result<UpdateOutput, ExperimentError> {
+    let dist = Gaussian::try_from(input.distribution.clone())?;
+    let thetas: Vec<Vec<f64>> = input.samples.iter().map(|s| s.theta.clone()).collect();
+    let rewards: Vec<f64> = input.samples.iter().map(|s| s.reward).collect();
+    let report = match input.algorithm.as_str() {
+        "reps" => {
+            let cfg = RepsConfig {
+                epsilon: input.epsilon,
+                population_size: input.samples.len().max(2),
+                seed: input.seed,
+                ..RepsConfig::default()
+            };
+            let (g, rep) =
+                reps_update(&dist, &Batch::new(&thetas, &rewards), &cfg, input.iteration)?;
+            (g, rep)
+        }
+        "empowered" => {
+            let space = match (&input.outcome_space, input.categories) {
+                (Some(b), None) => {
+                    OutcomeSpace::Continuous(BoxRegion::new(b.lower.clone(), b.upper.clone())?)
+                }
+                (None, Some(c)) => OutcomeSpace::Finite { categories: c },
+                (Some(_), Some(_)) => return Err(ExperimentError::Config(
+                    "give either `outcome_space` (continuous) or `categories` (finite), not both"
+                        .into(),
+                )),
+                (None, None) => return Err(ExperimentError::Config(
+                    "algorithm \"empowered\" needs `outcome_space` {lower, upper} or `categories`"
+                        .into(),
+                )),
+            };
+            let outcomes: Vec<Vec<f64>> = input
+                .samples
+                .iter()
+                .enumerate()
+                .map(|(i, s)| {
+                    s.outcome.clone().ok_or_else(|| {
+                        ExperimentError::Config(format!("samples[{i}] has no `outcome`"))
+                    })
+                })
+                .collect::<Result<_, _>>()?;
+            let mut features = FeatureConfig::default();
+            if let Some(k) = input.feature_count {
+                features.count = k;
+            }
+            if let Some(f) = &input.features {
+                features.centers = Some(f.centers.clone());
+                features.widths = f.widths.clone();
+            }
+            let mut quadrature = QuadratureConfig::default();
+            if let Some(n) = input.grid_points_per_dim {
+                quadrature.grid_points_per_dim = n;
+            }
+            let cfg = EmpoweredConfig {
+                epsilon: input.epsilon,
+                beta: input.beta,
+                population_size: input.samples.len().max(2),
+                seed: input.seed,
+                features,
+                quadrature,
+                matching: input.matching.unwrap_or_default(),
+                ..EmpoweredConfig::default()
+            };
+            let up = empowered_update(
+                &dist,
+                &Batch::with_outcomes(&thetas, &rewards, &outcomes),
+                &cfg,
+                &space,
+                input.iteration,
+            )?;
+            (up.distribution, up.report)
+        }
+        other => {
+            return Err(ExperimentError::Config(format!(
+                "algorithm = {other:?}: the offline update knows \"reps\" and \"empowered\""
+            )))
+        }
+    };
+    let (g, rep) = report;
+    Ok(UpdateOutput {
+        distribution: GaussianRepr::from(g),
+        weights: rep.weights.clone(),
+        eta: rep.eta.unwrap_or(0.0),
+        mu: rep.mu.clone(),
+        kl: rep.kl,
+        feature_residual: rep.feature_residual.unwrap_or(0.0),
+        converged: matches!(
+            rep.solver_status,
+            SolverStatus::Converged | SolverStatus::BoundHit
+        ),
+        report: rep,
+    })
+}
