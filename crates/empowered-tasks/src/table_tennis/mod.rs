@@ -7,7 +7,13 @@
 //! - [`physics`]: the ball (quadratic drag, table/net/floor/racket contacts, continuous
 //!   contact detection).
 //! - [`robot`]: forward kinematics, Jacobians and damped-least-squares inverse kinematics.
+//! - [`player`]: the ball gun and the hand-coded player whose stroke is imitated.
+//! - [`episode`]: one simulated episode of ball and kinematically tracked racket.
+
+pub mod episode;
 pub mod physics;
+pub mod player;
+pub mod robot;
 
 /// The vector type of the physics and kinematics API (nalgebra 0.35, re-exported so that
 /// callers use the matching version).

@@ -1,0 +1,347 @@
+//! One episode: the ball from the gun, the racket tracking a sampled joint trajectory, and
+//! what happened (hit, landing, net, closest approach).
+//!
+//! The racket is moved kinematically: at every physics step its state is the forward
+//! kinematics of the trajectory's sample (joint positions and velocities), and within a
+//! step it is interpolated linearly. No arm dynamics or tracking controller is simulated
+//! (*choice*: the thesis's SL simulator tracked with a PD controller, which adds a small,
+//! smooth tracking error that the learner would absorb).
+//!
+//! ```
+//! use empowered_tasks::table_tennis::episode::{simulate, EpisodeOptions, JointTrajectory};
+//! use empowered_tasks::table_tennis::physics::{Physics, PhysicsConfig};
+//! use empowered_tasks::table_tennis::player::BallGun;
+//! use empowered_tasks::table_tennis::robot::{Robot, RobotConfig};
+//!
+//! let physics = Physics::new(PhysicsConfig::default()).unwrap();
+//! let robot = Robot::new(RobotConfig::default()).unwrap();
+//! // The robot stays at rest: the ball passes and the episode reports a miss.
+//! let rest = JointTrajectory::constant(robot.config().rest_posture, physics.config().dt);
+//! let episode = simulate(&physics, &robot, BallGun::default().nominal(), &rest, &EpisodeOptions::default());
+//! assert!(episode.hit.is_none() && episode.min_distance > 0.0);
+//! ```
+
+use nalgebra::Vector3;
+
+use super::physics::{Ball, Contact, ContactKind, Physics, RacketMotion, RacketState};
+use super::robot::{Joints, Robot};
+
+/// Joint positions and velocities sampled every `dt` from time 0 (the ball's launch).
+/// After the last sample the robot holds the last posture at rest.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointTrajectory {
+    /// Sampling interval; must equal the physics time step.
+    pub dt: f64,
+    /// Joint positions per sample.
+    pub q: Vec<Joints>,
+    /// Joint velocities per sample.
+    pub qd: Vec<Joints>,
+}
+
+impl JointTrajectory {
+    /// A robot that never moves.
+    pub fn constant(q: Joints, dt: f64) -> Self {
+        Self {
+            dt,
+            q: vec![q],
+            qd: vec![[0.0; 9]],
+        }
+    }
+
+    /// Samples `f(t) = (q, q̇)` at `t = k·dt` for `k = 0..=n`.
+    pub fn sample(dt: f64, n: usize, f: impl Fn(f64) -> (Joints, Joints)) -> Self {
+        let (q, qd) = (0..=n).map(|k| f(k as f64 * dt)).unzip();
+        Self { dt, q, qd }
+    }
+
+    /// Joint state at sample `k` (held after the end).
+    pub fn at(&self, k: usize) -> (Joints, Joints) {
+        if k < self.q.len() {
+            (self.q[k], self.qd[k])
+        } else {
+            (
+                *self.q.last().expect("a trajectory has at least one sample"),
+                [0.0; 9],
+            )
+        }
+    }
+
+    /// True if every sample is finite.
+    pub fn is_finite(&self) -> bool {
+        self.q
+            .iter()
+            .chain(&self.qd)
+            .all(|s| s.iter().all(|v| v.is_finite()))
+    }
+}
+
+/// What the episode records and when it stops.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpisodeOptions {
+    /// Episode length limit in seconds.
+    pub max_time: f64,
+    /// Record the ball and racket paths every this many steps (0: do not record).
+    pub record_every: usize,
+}
+
+impl Default for EpisodeOptions {
+    fn default() -> Self {
+        Self {
+            max_time: 3.0,
+            record_every: 0,
+        }
+    }
+}
+
+/// The ball's first entry into the table plane (its centre one radius above z = 0, moving down).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlaneEntry {
+    /// Time since launch.
+    pub time: f64,
+    /// Ball centre.
+    pub position: Vector3<f64>,
+    /// Ball velocity just before the entry.
+    pub velocity: Vector3<f64>,
+    /// Whether the ball was over the table (and bounced).
+    pub on_table: bool,
+}
+
+/// How the episode ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EpisodeEnd {
+    /// The returned ball entered the table plane.
+    Landed,
+    /// A ball that was not returned fell below the table plane (or reached the floor).
+    FellBelow,
+    /// The time limit passed.
+    Timeout,
+    /// The simulation produced a non-finite number.
+    NonFinite,
+}
+
+/// What happened in one episode.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Episode {
+    /// The racket contact, with the time since launch.
+    pub hit: Option<(f64, Contact)>,
+    /// The returned ball's first entry into the table plane.
+    pub landing: Option<PlaneEntry>,
+    /// Where a ball that was not returned fell below the table plane (or its last state).
+    pub exit: PlaneEntry,
+    /// The returned ball touched the net.
+    pub net: bool,
+    /// The smallest distance between the ball's centre and the racket disc before the hit
+    /// (zero-thickness disc; the ball's radius is not subtracted).
+    pub min_distance: f64,
+    /// Why it ended.
+    pub end: EpisodeEnd,
+    /// Joint posture at the hit.
+    pub hit_posture: Option<Joints>,
+    /// Ball centre every `record_every` steps (and at the end), if recorded.
+    pub ball_path: Vec<[f64; 3]>,
+    /// Racket centre every `record_every` steps, if recorded.
+    pub racket_path: Vec<[f64; 3]>,
+}
+
+/// Distance between a point and the racket disc.
+pub fn disc_distance(point: &Vector3<f64>, racket: &RacketState, radius: f64) -> f64 {
+    let offset = point - racket.centre;
+    let h = offset.dot(&racket.normal);
+    let radial = (offset - racket.normal * h).norm();
+    let out = (radial - radius).max(0.0);
+    (h * h + out * out).sqrt()
+}
+
+/// Runs one episode from the launch `ball` with the robot following `trajectory`.
+pub fn simulate(
+    physics: &Physics,
+    robot: &Robot,
+    ball: Ball,
+    trajectory: &JointTrajectory,
+    options: &EpisodeOptions,
+) -> Episode {
+    let cfg = physics.config();
+    let dt = cfg.dt;
+    let r = cfg.ball_radius;
+    let steps = (options.max_time / dt).round() as usize;
+    let mut ball = ball;
+    let mut contacts: Vec<Contact> = Vec::with_capacity(4);
+    let state_at = |k: usize| {
+        let (q, qd) = trajectory.at(k);
+        robot.racket_state(&q, &qd)
+    };
+    let mut racket = state_at(0);
+    let mut episode = Episode {
+        hit: None,
+        landing: None,
+        exit: PlaneEntry {
+            time: 0.0,
+            position: ball.position,
+            velocity: ball.velocity,
+            on_table: false,
+        },
+        net: false,
+        min_distance: disc_distance(&ball.position, &racket, cfg.racket_radius),
+        end: EpisodeEnd::Timeout,
+        hit_posture: None,
+        ball_path: Vec::new(),
+        racket_path: Vec::new(),
+    };
+    let record = options.record_every;
+    for k in 0..steps {
+        if record > 0 && k % record == 0 {
+            episode.ball_path.push(ball.position.into());
+            episode.racket_path.push(racket.centre.into());
+        }
+        let before = ball;
+        let hit_before = episode.hit.is_some();
+        // After the hit the racket takes no further part: at most one hit per stroke.
+        let next = if hit_before { racket } else { state_at(k + 1) };
+        let motion = RacketMotion {
+            start: racket,
+            end: next,
+        };
+        contacts.clear();
+        physics.step(&mut ball, (!hit_before).then_some(&motion), &mut contacts);
+        let t0 = k as f64 * dt;
+        if !(ball
+            .position
+            .iter()
+            .chain(ball.velocity.iter())
+            .all(|v| v.is_finite())
+            && next
+                .centre
+                .iter()
+                .chain(next.velocity.iter())
+                .all(|v| v.is_finite()))
+        {
+            episode.end = EpisodeEnd::NonFinite;
+            episode.exit = PlaneEntry {
+                time: t0,
+                position: before.position,
+                velocity: before.velocity,
+                on_table: false,
+            };
+            return finish(episode, &before, record);
+        }
+        if !hit_before {
+            episode.min_distance =
+                episode
+                    .min_distance
+                    .min(disc_distance(&ball.position, &next, cfg.racket_radius));
+        }
+        let mut entry: Option<PlaneEntry> = None;
+        for c in &contacts {
+            let t = t0 + c.step_fraction * dt;
+            match c.kind {
+                ContactKind::Racket => {
+                    episode.hit = Some((t, *c));
+                    episode.min_distance = episode.min_distance.min(r);
+                    let (q, _) = trajectory.at(k + usize::from(c.step_fraction >= 0.5));
+                    episode.hit_posture = Some(q);
+                }
+                ContactKind::Net if episode.hit.is_some() => episode.net = true,
+                ContactKind::Table if entry.is_none() => {
+                    entry = Some(PlaneEntry {
+                        time: t,
+                        position: c.position,
+                        velocity: c.velocity_in,
+                        on_table: true,
+                    });
+                }
+                _ => {}
+            }
+        }
+        // A downward crossing of the table plane outside the table produces no contact.
+        if entry.is_none() && before.position.z > r && ball.position.z <= r && !ball.stopped {
+            entry = Some(plane_crossing(
+                physics,
+                &before,
+                &ball,
+                contacts.is_empty(),
+                t0,
+            ));
+        }
+        if ball.stopped && entry.is_none() {
+            let c = contacts
+                .last()
+                .expect("a stopped ball reached the floor in this step");
+            entry = Some(PlaneEntry {
+                time: t0 + c.step_fraction * dt,
+                position: c.position,
+                velocity: c.velocity_in,
+                on_table: false,
+            });
+        }
+        if let Some(e) = entry {
+            // The entry must come after the hit in the same step to count as a landing.
+            let returned = episode.hit.is_some_and(|(th, _)| th <= e.time);
+            if returned {
+                episode.landing = Some(e);
+                episode.exit = e;
+                episode.end = EpisodeEnd::Landed;
+                return finish(episode, &ball, record);
+            }
+            if !e.on_table {
+                episode.exit = e;
+                episode.end = EpisodeEnd::FellBelow;
+                return finish(episode, &ball, record);
+            }
+        }
+        racket = next;
+    }
+    episode.exit = PlaneEntry {
+        time: steps as f64 * dt,
+        position: ball.position,
+        velocity: ball.velocity,
+        on_table: false,
+    };
+    finish(episode, &ball, record)
+}
+
+fn finish(mut episode: Episode, ball: &Ball, record: usize) -> Episode {
+    if record > 0 {
+        episode.ball_path.push(ball.position.into());
+    }
+    episode
+}
+
+/// The exact crossing of z = r inside one step (bisection on the flight when the step had
+/// no contacts, linear interpolation otherwise).
+fn plane_crossing(
+    physics: &Physics,
+    before: &Ball,
+    after: &Ball,
+    free_flight: bool,
+    t0: f64,
+) -> PlaneEntry {
+    let dt = physics.config().dt;
+    let r = physics.config().ball_radius;
+    let (p, v, s) = if free_flight {
+        let (mut lo, mut hi) = (0.0, 1.0);
+        for _ in 0..40 {
+            let mid = 0.5 * (lo + hi);
+            let (p, _) = physics.flight(&before.position, &before.velocity, mid * dt);
+            if p.z <= r {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        let (p, v) = physics.flight(&before.position, &before.velocity, hi * dt);
+        (p, v, hi)
+    } else {
+        let s = ((before.position.z - r) / (before.position.z - after.position.z)).clamp(0.0, 1.0);
+        (
+            before.position.lerp(&after.position, s),
+            before.velocity.lerp(&after.velocity, s),
+            s,
+        )
+    };
+    PlaneEntry {
+        time: t0 + s * dt,
+        position: p,
+        velocity: v,
+        on_table: false,
+    }
+}
