@@ -18,3 +18,4 @@ pub mod robot;
 /// The vector type of the physics and kinematics API (nalgebra 0.35, re-exported so that
 /// callers use the matching version).
 pub use nalgebra::Vector3;
+pub mod task;

@@ -190,9 +190,11 @@ impl From<PlayerError> for TaskError {
 /// Everything the player decided for one ball.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct HitPlan {
-    /// Time from the launch to the hit.
+    /// Number of physics steps from the launch to the hit.
+    pub hit_step: usize,
+    /// Time from the launch to the hit, a whole number of physics steps.
     pub hit_time: f64,
-    /// Predicted ball centre at the hitting plane.
+    /// Predicted ball centre at the hit (the first sample beyond the hitting plane).
     pub ball_position: [f64; 3],
     /// Predicted incoming velocity.
     pub velocity_in: [f64; 3],
@@ -262,8 +264,13 @@ impl Player {
         &self.config
     }
 
-    /// The first predicted ball state crossing the hitting plane (moving towards the robot),
+    /// The first predicted ball state beyond the hitting plane (moving towards the robot),
     /// with its time since `ball`.
+    ///
+    /// The prediction runs at the physics rate and returns the first 500 Hz sample with
+    /// `y ≤ hitting_plane_y`, so the hit falls exactly on a sample time (within 2 ms of
+    /// travel, under 1 cm, of the plane). The imitating DMP, which runs on the same grid,
+    /// can then end exactly at the hit.
     pub fn predict_hitting_state(&self, ball: &Ball) -> Result<(f64, Ball), PlayerError> {
         let dt = self.physics.config().dt;
         let plane = self.config.hitting_plane_y;
@@ -278,27 +285,13 @@ impl Player {
                 break;
             }
             if before.position.y > plane && b.position.y <= plane {
-                // Locate the crossing inside the step by bisection on the flight.
-                let (mut lo, mut hi) = (0.0, 1.0);
-                let start = contacts
-                    .last()
-                    .map_or((before.position, before.velocity, 0.0), |c| {
-                        (c.position, c.velocity_out, c.step_fraction)
+                if b.position.z <= self.physics.config().ball_radius {
+                    return Err(PlayerError::BelowTable {
+                        plane,
+                        z: b.position.z,
                     });
-                let h = (1.0 - start.2) * dt;
-                for _ in 0..50 {
-                    let mid = 0.5 * (lo + hi);
-                    if self.physics.flight(&start.0, &start.1, mid * h).0.y <= plane {
-                        hi = mid;
-                    } else {
-                        lo = mid;
-                    }
                 }
-                let (p, v) = self.physics.flight(&start.0, &start.1, hi * h);
-                if p.z <= self.physics.config().ball_radius {
-                    return Err(PlayerError::BelowTable { plane, z: p.z });
-                }
-                return Ok((k as f64 * dt + start.2 * dt + hi * h, Ball::new(p, v)));
+                return Ok(((k + 1) as f64 * dt, b));
             }
         }
         Err(PlayerError::NoHittingPlane {
@@ -377,7 +370,9 @@ impl Player {
         let solution = self
             .robot
             .inverse_kinematics(&target, &self.robot.config().rest_posture)?;
+        let hit_step = (hit_time / self.physics.config().dt).round() as usize;
         Ok(HitPlan {
+            hit_step,
             hit_time,
             ball_position: at_plane.position.into(),
             velocity_in: v_in.into(),

@@ -1,0 +1,533 @@
+//! The table-tennis [`Task`]: 18 DMP goal parameters in, reward and landing outcome out.
+//!
+//! At construction the hand-coded [`Player`] plans its stroke for the nominal ball, and one
+//! goal-velocity DMP per joint ([`crate::dmp`]) imitates that stroke from the launch to the
+//! hit. The shape weights stay fixed; θ = (g_1..g_9, ġ_1..ġ_9) sets the DMP goals and goal
+//! velocities, and the initial mean is the player's hitting state (q_f, q̇_f).
+//!
+//! **Rollout.** The DMPs run from the rest posture for the player's hitting time T; after
+//! T a quintic takes each joint from the DMP's final (position, velocity, acceleration) back
+//! to rest over the player's return duration. The racket follows this joint trajectory
+//! kinematically (see [`super::episode`]) while the ball flies from the gun (with the
+//! gun's noise drawn from the seed, off by default). The episode ends when the returned
+//! ball enters the table plane, when a ball that was not returned falls below it, or after
+//! `max_time`.
+//!
+//! **Reward.** A returned ball entering the table plane at distance d (in x, y) from the
+//! target earns `min(1/(d + 0.05), 20)`. A missed ball earns `−min_distance`, the smallest
+//! distance between the ball's centre and the racket disc over the stroke.
+//!
+//! **Failures** (the string in [`Rollout::failure`], and the reward it gets):
+//!
+//! | failure | when | reward |
+//! |---|---|---|
+//! | `"non_finite"` | the joint trajectory or the simulation is NaN/infinite | `−non_finite_distance` (2 m) |
+//! | `"joint_limits"` | the joint trajectory leaves the joint limits | the miss reward of the trajectory clamped into the limits, as a miss even if it hits |
+//! | `"no_hit"` | the racket never touches the ball | the miss reward |
+//! | `"no_landing"` | hit, but the ball does not enter the table plane within `max_time` | the miss reward |
+//! | `"net"` | the returned ball touched the net | the landing reward where it entered the table plane |
+//! | `"off_table"` | the returned ball entered the table plane outside the opponent's half | the landing reward |
+//!
+//! A ball that never reaches the hitting plane simply is not hit (`"no_hit"`); a nominal
+//! ball the player cannot reach makes [`TableTennisTask::new`] fail with
+//! [`TaskError::InvalidConfig`].
+//!
+//! **Outcome.** [`OutcomeKind::LandingPoint`]: the (x, y) point where the returned ball
+//! entered the table plane, in the opponent's half `[−0.7625, 0.7625] × [0, 1.37]`.
+//! [`OutcomeKind::ImpactSpeed`]: the ball's speed at that moment, in `[0, 12]` m/s. For a
+//! rollout without a landing the outcome is taken at the episode's exit instead (where the
+//! ball fell below the table plane, or its last state), and every outcome is clamped into
+//! the region, so it is always finite. A missed ball thus lands on the region's edge at
+//! y = 0 (it left behind the robot).
+//!
+//! ```
+//! use empowered_tasks::table_tennis::task::{TableTennisConfig, TableTennisTask};
+//! use empowered_tasks::Task;
+//!
+//! let task = TableTennisTask::new(TableTennisConfig::default()).unwrap();
+//! let rollout = task.rollout(&task.initial_mean(), 0).unwrap();
+//! assert!(rollout.failure.is_none());
+//! assert!(rollout.reward > 10.0); // the imitated stroke lands within 5 cm of the target
+//! assert_eq!(rollout.outcome.len(), 2);
+//! ```
+
+use serde::{Deserialize, Serialize};
+
+use super::episode::{simulate, Episode, EpisodeEnd, EpisodeOptions, JointTrajectory};
+use super::physics::{Physics, PhysicsConfig};
+use super::player::{return_to_rest, BallGun, HitPlan, Player, PlayerConfig};
+use super::robot::{Joints, Robot, RobotConfig, DOF};
+use crate::dmp::{Dmp, DmpConfig, DmpTrajectory, ImitationOptions};
+use crate::task::{check_theta, OutcomeRegion, Rollout, Task, TaskError};
+use rand::SeedableRng;
+
+/// Which outcome the task reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OutcomeKind {
+    /// Thesis experiment 1: the 2-D landing point (x, y) on the opponent's half.
+    #[default]
+    LandingPoint,
+    /// Thesis experiment 2: the 1-D speed |v| at the landing.
+    ImpactSpeed,
+}
+
+/// Everything that defines the task. Serde type with the spec's defaults.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TableTennisConfig {
+    /// Ball model.
+    pub physics: PhysicsConfig,
+    /// Robot geometry, limits and rest posture.
+    pub robot: RobotConfig,
+    /// The hand-coded player whose stroke is imitated (also sets the target).
+    pub player: PlayerConfig,
+    /// The ball gun.
+    pub ball_gun: BallGun,
+    /// The outcome of experiment 1 or 2.
+    pub outcome: OutcomeKind,
+    /// Basis functions per joint DMP (*choice*: 20 reproduce the stroke's hitting state to
+    /// well under a millimetre).
+    pub n_basis: usize,
+    /// Ridge λ of the imitation regression.
+    pub ridge: f64,
+    /// Episode time limit in seconds.
+    pub max_time: f64,
+    /// The reward's cap (20).
+    pub max_reward: f64,
+    /// The reward's offset: R = 1/(d + offset) (0.05 m).
+    pub reward_offset: f64,
+    /// Initial standard deviation of the base joints' goals (m).
+    pub base_goal_std: f64,
+    /// Initial standard deviation of the arm joints' goals (rad).
+    pub arm_goal_std: f64,
+    /// Initial standard deviation of the base joints' goal velocities (m/s).
+    pub base_goal_velocity_std: f64,
+    /// Initial standard deviation of the arm joints' goal velocities (rad/s).
+    pub arm_goal_velocity_std: f64,
+    /// A non-finite rollout earns `−non_finite_distance`, a miss by this distance.
+    pub non_finite_distance: f64,
+    /// Traces record the ball and racket every this many steps (5: 100 Hz).
+    pub trace_every: usize,
+}
+
+impl Default for TableTennisConfig {
+    fn default() -> Self {
+        Self {
+            physics: PhysicsConfig::default(),
+            robot: RobotConfig::default(),
+            player: PlayerConfig::default(),
+            ball_gun: BallGun::default(),
+            outcome: OutcomeKind::LandingPoint,
+            n_basis: 20,
+            ridge: 1e-6,
+            max_time: 3.0,
+            max_reward: 20.0,
+            reward_offset: 0.05,
+            base_goal_std: 0.01,
+            arm_goal_std: 0.02,
+            base_goal_velocity_std: 0.05,
+            arm_goal_velocity_std: 0.1,
+            non_finite_distance: 2.0,
+            trace_every: 5,
+        }
+    }
+}
+
+/// What a table-tennis rollout records for figures.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TableTennisTrace {
+    /// Ball centre every `trace_every` steps, and at the end.
+    pub ball_path: Vec<[f64; 3]>,
+    /// Racket centre every `trace_every` steps (until the episode ends).
+    pub racket_path: Vec<[f64; 3]>,
+    /// The returned ball's landing point (x, y) in the table plane, if it landed.
+    pub landing_point: Option<[f64; 2]>,
+    /// The ball's speed at the landing, if it landed.
+    pub landing_speed: Option<f64>,
+    /// Whether the racket hit the ball.
+    pub hit: bool,
+    /// Time of the hit since the launch.
+    pub hit_time: Option<f64>,
+    /// Link points of the robot at the hit (see [`Robot::link_positions`]).
+    pub links_at_hit: Option<Vec<[f64; 3]>>,
+    /// Smallest ball–racket distance before the hit.
+    pub min_distance: f64,
+}
+
+/// The table-tennis task (thesis 5.2).
+#[derive(Debug, Clone)]
+pub struct TableTennisTask {
+    config: TableTennisConfig,
+    physics: Physics,
+    robot: Robot,
+    player: Player,
+    plan: HitPlan,
+    dmp: Dmp,
+    /// Imitated shape weights, one vector per joint.
+    weights: Vec<Vec<f64>>,
+    mean: Vec<f64>,
+    /// RMS residual of the imitation fit per joint.
+    residuals: Vec<f64>,
+}
+
+/// The task's name.
+pub const NAME: &str = "table_tennis";
+
+impl TableTennisTask {
+    /// Validates the configuration, plans the player's stroke and imitates it.
+    ///
+    /// Fails with [`TaskError::InvalidConfig`] when a number is invalid, when the player
+    /// cannot play the nominal ball (it never reaches the hitting plane, or the hitting
+    /// state is unreachable), or when the imitated initial stroke leaves the joint limits.
+    pub fn new(config: TableTennisConfig) -> Result<Self, TaskError> {
+        let c = &config;
+        let positive = [
+            ("max_time", c.max_time),
+            ("max_reward", c.max_reward),
+            ("reward_offset", c.reward_offset),
+            ("non_finite_distance", c.non_finite_distance),
+        ];
+        for (what, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(TaskError::InvalidConfig(format!(
+                    "{what} = {v}: it must be a finite positive number"
+                )));
+            }
+        }
+        let stds = [
+            c.base_goal_std,
+            c.arm_goal_std,
+            c.base_goal_velocity_std,
+            c.arm_goal_velocity_std,
+        ];
+        if stds.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+            return Err(TaskError::InvalidConfig(format!(
+                "initial standard deviations {stds:?} must be finite and positive"
+            )));
+        }
+        if c.n_basis == 0 || c.trace_every == 0 {
+            return Err(TaskError::InvalidConfig(
+                "n_basis and trace_every must be at least 1".into(),
+            ));
+        }
+        c.ball_gun.validate()?;
+        let physics = Physics::new(c.physics.clone())?;
+        let robot = Robot::new(c.robot.clone())?;
+        let player = Player::new(physics.clone(), robot.clone(), c.player.clone())?;
+        let plan = player.plan(&c.ball_gun.nominal())?;
+        let dt = physics.config().dt;
+        let dmp = Dmp::new(DmpConfig {
+            n_basis: c.n_basis,
+            duration: plan.hit_step as f64 * dt,
+            dt,
+            ..DmpConfig::default()
+        })?;
+        // The demonstration: the player's stroke from the launch to the hit.
+        let demo = JointTrajectory::sample(dt, plan.hit_step, |t| player.stroke_state(&plan, t));
+        let mut weights = Vec::with_capacity(DOF);
+        let mut residuals = Vec::with_capacity(DOF);
+        for j in 0..DOF {
+            let positions: Vec<f64> = demo.q.iter().map(|q| q[j]).collect();
+            let options = ImitationOptions {
+                ridge: c.ridge,
+                initial_velocity: 0.0,
+                goal: Some(plan.q_hit[j]),
+                goal_velocity: Some(plan.qd_hit[j]),
+            };
+            let fit = dmp.imitate(&positions, &options)?;
+            residuals.push(fit.rms_residual);
+            weights.push(fit.weights);
+        }
+        let mean: Vec<f64> = plan.q_hit.iter().chain(&plan.qd_hit).copied().collect();
+        let task = Self {
+            config,
+            physics,
+            robot,
+            player,
+            plan,
+            dmp,
+            weights,
+            mean,
+            residuals,
+        };
+        let initial = task.joint_trajectory(&task.mean)?;
+        if let Some(k) = initial.q.iter().position(|q| !task.robot.within_limits(q)) {
+            return Err(TaskError::InvalidConfig(format!(
+                "the imitated stroke leaves the joint limits at t = {:.3} s; choose another rest posture or target",
+                k as f64 * dt
+            )));
+        }
+        Ok(task)
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &TableTennisConfig {
+        &self.config
+    }
+
+    /// The player's plan for the nominal ball (hitting state, velocities, normal).
+    pub fn plan(&self) -> &HitPlan {
+        &self.plan
+    }
+
+    /// The hand-coded player.
+    pub fn player(&self) -> &Player {
+        &self.player
+    }
+
+    /// The robot.
+    pub fn robot(&self) -> &Robot {
+        &self.robot
+    }
+
+    /// The imitated DMP shape weights, one vector per joint.
+    pub fn weights(&self) -> &[Vec<f64>] {
+        &self.weights
+    }
+
+    /// RMS residual of each joint's imitation fit (forcing-term units, rad/s² or m/s²).
+    pub fn imitation_residuals(&self) -> &[f64] {
+        &self.residuals
+    }
+
+    /// The joint trajectory θ produces: the DMPs until the hit, then the return to rest.
+    /// Errors only on a wrong-length or non-finite θ; the samples may still overflow to
+    /// non-finite values for absurd θ (the rollout checks).
+    pub fn joint_trajectory(&self, theta: &[f64]) -> Result<JointTrajectory, TaskError> {
+        check_theta(NAME, 2 * DOF, theta)?;
+        let dt = self.physics.config().dt;
+        let rest = self.robot.config().rest_posture;
+        let n = self.dmp.n_steps();
+        let m = (self.config.player.return_duration / dt).round() as usize;
+        let mut q = vec![[0.0; DOF]; n + 1 + m];
+        let mut qd = vec![[0.0; DOF]; n + 1 + m];
+        let mut out = DmpTrajectory::default();
+        let tr = m as f64 * dt;
+        for j in 0..DOF {
+            self.dmp.rollout_into(
+                rest[j],
+                0.0,
+                &self.weights[j],
+                theta[j],
+                theta[DOF + j],
+                &mut out,
+            )?;
+            for i in 0..=n {
+                q[i][j] = out.y[i];
+                qd[i][j] = out.yd[i];
+            }
+            let (y, v, a) = (out.y[n], out.yd[n], out.ydd[n]);
+            for i in 1..=m {
+                let (p, w) = return_to_rest(y, v, a, rest[j], tr, i as f64 * dt);
+                q[n + i][j] = p;
+                qd[n + i][j] = w;
+            }
+        }
+        Ok(JointTrajectory { dt, q, qd })
+    }
+
+    fn options(&self, record: bool) -> EpisodeOptions {
+        EpisodeOptions {
+            max_time: self.config.max_time,
+            record_every: if record { self.config.trace_every } else { 0 },
+        }
+    }
+
+    fn run(
+        &self,
+        theta: &[f64],
+        seed: u64,
+        record: bool,
+    ) -> Result<(Rollout, TableTennisTrace), TaskError> {
+        let trajectory = self.joint_trajectory(theta)?;
+        let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(seed);
+        let ball = self.config.ball_gun.launch(&mut rng);
+        let miss_outcome =
+            self.clamp_outcome(&[ball.position.x, ball.position.y], ball.velocity.norm());
+        if !trajectory.is_finite() {
+            let trace = TableTennisTrace {
+                ball_path: Vec::new(),
+                racket_path: Vec::new(),
+                landing_point: None,
+                landing_speed: None,
+                hit: false,
+                hit_time: None,
+                links_at_hit: None,
+                min_distance: f64::INFINITY,
+            };
+            let rollout = Rollout {
+                reward: -self.config.non_finite_distance,
+                outcome: miss_outcome,
+                failure: Some("non_finite".into()),
+            };
+            return Ok((rollout, trace));
+        }
+        let in_limits = trajectory.q.iter().all(|q| self.robot.within_limits(q));
+        let trajectory = if in_limits {
+            trajectory
+        } else {
+            let q = trajectory.q.iter().map(|q| self.robot.clamp(q)).collect();
+            JointTrajectory { q, ..trajectory }
+        };
+        let episode = simulate(
+            &self.physics,
+            &self.robot,
+            ball,
+            &trajectory,
+            &self.options(record),
+        );
+        Ok(self.judge(&episode, in_limits))
+    }
+
+    /// Outcome vector from a landing (or exit) point and speed, clamped into the region.
+    fn clamp_outcome(&self, point: &[f64; 2], speed: f64) -> Vec<f64> {
+        let region = self.outcome_region();
+        let raw = match self.config.outcome {
+            OutcomeKind::LandingPoint => point.to_vec(),
+            OutcomeKind::ImpactSpeed => vec![speed],
+        };
+        raw.iter()
+            .zip(region.lower.iter().zip(&region.upper))
+            .map(|(v, (lo, hi))| {
+                if v.is_finite() {
+                    v.clamp(*lo, *hi)
+                } else {
+                    *lo
+                }
+            })
+            .collect()
+    }
+
+    fn judge(&self, episode: &Episode, in_limits: bool) -> (Rollout, TableTennisTrace) {
+        let c = &self.config;
+        let exit = episode.exit;
+        let outcome = self.clamp_outcome(&[exit.position.x, exit.position.y], exit.velocity.norm());
+        let miss_reward = if episode.min_distance.is_finite() {
+            -episode.min_distance
+        } else {
+            -c.non_finite_distance
+        };
+        let (reward, failure) = if episode.end == EpisodeEnd::NonFinite {
+            (miss_reward, Some("non_finite"))
+        } else if !in_limits {
+            (miss_reward, Some("joint_limits"))
+        } else if episode.hit.is_none() {
+            (miss_reward, Some("no_hit"))
+        } else if let Some(landing) = episode.landing {
+            let [tx, ty] = c.player.target;
+            let d = (landing.position.x - tx).hypot(landing.position.y - ty);
+            let reward = (1.0 / (d + c.reward_offset)).min(c.max_reward);
+            let half_width = 0.5 * c.physics.table_width;
+            let on_half = landing.on_table
+                && landing.position.y > 0.0
+                && landing.position.x.abs() <= half_width;
+            let failure = if episode.net {
+                Some("net")
+            } else if !on_half {
+                Some("off_table")
+            } else {
+                None
+            };
+            (reward, failure)
+        } else {
+            (miss_reward, Some("no_landing"))
+        };
+        let landing = episode.landing;
+        let trace = TableTennisTrace {
+            ball_path: episode.ball_path.clone(),
+            racket_path: episode.racket_path.clone(),
+            landing_point: landing.map(|l| [l.position.x, l.position.y]),
+            landing_speed: landing.map(|l| l.velocity.norm()),
+            hit: episode.hit.is_some(),
+            hit_time: episode.hit.map(|(t, _)| t),
+            links_at_hit: episode.hit_posture.map(|q| self.robot.link_positions(&q)),
+            min_distance: episode.min_distance,
+        };
+        let rollout = Rollout {
+            reward,
+            outcome,
+            failure: failure.map(str::to_string),
+        };
+        (rollout, trace)
+    }
+}
+
+impl Task for TableTennisTask {
+    type Trace = TableTennisTrace;
+
+    fn name(&self) -> &str {
+        NAME
+    }
+
+    fn parameter_dim(&self) -> usize {
+        2 * DOF
+    }
+
+    fn outcome_dim(&self) -> usize {
+        match self.config.outcome {
+            OutcomeKind::LandingPoint => 2,
+            OutcomeKind::ImpactSpeed => 1,
+        }
+    }
+
+    fn outcome_region(&self) -> OutcomeRegion {
+        match self.config.outcome {
+            OutcomeKind::LandingPoint => {
+                let w = 0.5 * self.config.physics.table_width;
+                let l = 0.5 * self.config.physics.table_length;
+                OutcomeRegion {
+                    lower: vec![-w, 0.0],
+                    upper: vec![w, l],
+                }
+            }
+            OutcomeKind::ImpactSpeed => OutcomeRegion {
+                lower: vec![0.0],
+                upper: vec![12.0],
+            },
+        }
+    }
+
+    /// The player's hitting state: g = q_f, ġ = q̇_f.
+    fn initial_mean(&self) -> Vec<f64> {
+        self.mean.clone()
+    }
+
+    /// Per-joint goal and goal-velocity deviations from the config (defaults: 0.01 m and
+    /// 0.02 rad for goals, 0.05 m/s and 0.1 rad/s for goal velocities). *Choice*, tuned so
+    /// that most initial samples still hit the ball while the returns spread over
+    /// decimetres on the table.
+    fn initial_std(&self) -> Vec<f64> {
+        let c = &self.config;
+        (0..2 * DOF)
+            .map(|i| match (i < DOF, i % DOF < 3) {
+                (true, true) => c.base_goal_std,
+                (true, false) => c.arm_goal_std,
+                (false, true) => c.base_goal_velocity_std,
+                (false, false) => c.arm_goal_velocity_std,
+            })
+            .collect()
+    }
+
+    fn rollout(&self, theta: &[f64], seed: u64) -> Result<Rollout, TaskError> {
+        self.run(theta, seed, false).map(|(r, _)| r)
+    }
+
+    fn rollout_with_trace(
+        &self,
+        theta: &[f64],
+        seed: u64,
+    ) -> Result<(Rollout, Self::Trace), TaskError> {
+        self.run(theta, seed, true)
+    }
+}
+
+/// Joint state helper for callers: θ split into goals and goal velocities.
+pub fn split_theta(theta: &[f64]) -> Option<(Joints, Joints)> {
+    (theta.len() == 2 * DOF).then(|| {
+        (
+            std::array::from_fn(|i| theta[i]),
+            std::array::from_fn(|i| theta[DOF + i]),
+        )
+    })
+}
