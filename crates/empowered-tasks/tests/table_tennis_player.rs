@@ -39,7 +39,7 @@ fn stroke_returns_the_default_ball_onto_the_target() {
         "on the opponent's half"
     );
     let d = (landing.position.x - 0.45).hypot(landing.position.y - 1.15);
-    // Measured: 0.09 mm. The rest is the linear interpolation of the racket between 2 ms samples.
+    // Measured: 0.003 mm (the hit falls on a 500 Hz sample, where the racket state is exact).
     assert!(d < 1e-3, "landing error {d} m");
     // The flight took the planned 0.8 s.
     assert!((landing.time - t_hit - 0.8).abs() < 2e-3);

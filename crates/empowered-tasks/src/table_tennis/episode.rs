@@ -153,6 +153,11 @@ pub fn disc_distance(point: &Vector3<f64>, racket: &RacketState, radius: f64) ->
 }
 
 /// Runs one episode from the launch `ball` with the robot following `trajectory`.
+///
+/// Forward kinematics is the expensive part of a step, so it is skipped while the ball is
+/// provably out of the racket's reach (farther from the shoulder than the arm's total
+/// length plus the disc radius plus a margin). The closest approach is still exact: the
+/// skipped samples are kept and measured afterwards if they could hold the minimum.
 pub fn simulate(
     physics: &Physics,
     robot: &Robot,
@@ -170,7 +175,17 @@ pub fn simulate(
         let (q, qd) = trajectory.at(k);
         robot.racket_state(&q, &qd)
     };
-    let mut racket = state_at(0);
+    // Balls farther than this from the shoulder cannot touch the racket within the step.
+    let out_of_reach = robot.reach() + cfg.racket_radius + r + SKIP_MARGIN;
+    // The ball's travel within a step (generously, twice its speed times dt) is added.
+    let far = |k: usize, b: &Ball| {
+        (b.position - robot.shoulder(&trajectory.at(k).0)).norm()
+            > out_of_reach + 2.0 * b.velocity.norm() * dt
+    };
+    // The racket state at the current step's start, if computed.
+    let mut racket: Option<RacketState> = None;
+    let mut skipped: Vec<(usize, Vector3<f64>)> = Vec::new();
+    let first = state_at(0);
     let mut episode = Episode {
         hit: None,
         landing: None,
@@ -181,7 +196,7 @@ pub fn simulate(
             on_table: false,
         },
         net: false,
-        min_distance: disc_distance(&ball.position, &racket, cfg.racket_radius),
+        min_distance: disc_distance(&ball.position, &first, cfg.racket_radius),
         end: EpisodeEnd::Timeout,
         hit_posture: None,
         ball_path: Vec::new(),
@@ -189,31 +204,43 @@ pub fn simulate(
     };
     let record = options.record_every;
     for k in 0..steps {
+        let hit_before = episode.hit.is_some();
         if record > 0 && k % record == 0 {
             episode.ball_path.push(ball.position.into());
-            episode.racket_path.push(racket.centre.into());
+            if !hit_before {
+                let centre = racket.map_or_else(|| state_at(k).centre, |s| s.centre);
+                episode.racket_path.push(centre.into());
+            }
         }
         let before = ball;
-        let hit_before = episode.hit.is_some();
         // After the hit the racket takes no further part: at most one hit per stroke.
-        let next = if hit_before { racket } else { state_at(k + 1) };
-        let motion = RacketMotion {
-            start: racket,
-            end: next,
+        let out_of_reach_now = far(k, &ball) && far(k + 1, &ball);
+        let active = !hit_before && !out_of_reach_now;
+        let motion = if active {
+            let start = racket.unwrap_or_else(|| state_at(k));
+            let end = state_at(k + 1);
+            racket = Some(end);
+            Some(RacketMotion { start, end })
+        } else {
+            racket = None;
+            None
         };
         contacts.clear();
-        physics.step(&mut ball, (!hit_before).then_some(&motion), &mut contacts);
+        physics.step(&mut ball, motion.as_ref(), &mut contacts);
         let t0 = k as f64 * dt;
+        let racket_finite = motion.is_none_or(|m| {
+            m.end
+                .centre
+                .iter()
+                .chain(m.end.velocity.iter())
+                .all(|v| v.is_finite())
+        });
         if !(ball
             .position
             .iter()
             .chain(ball.velocity.iter())
             .all(|v| v.is_finite())
-            && next
-                .centre
-                .iter()
-                .chain(next.velocity.iter())
-                .all(|v| v.is_finite()))
+            && racket_finite)
         {
             episode.end = EpisodeEnd::NonFinite;
             episode.exit = PlaneEntry {
@@ -222,13 +249,26 @@ pub fn simulate(
                 velocity: before.velocity,
                 on_table: false,
             };
-            return finish(episode, &before, record);
+            return finish(
+                episode,
+                &before,
+                record,
+                &skipped,
+                &state_at,
+                cfg.racket_radius,
+            );
         }
         if !hit_before {
-            episode.min_distance =
-                episode
-                    .min_distance
-                    .min(disc_distance(&ball.position, &next, cfg.racket_radius));
+            match &motion {
+                Some(m) => {
+                    episode.min_distance = episode.min_distance.min(disc_distance(
+                        &ball.position,
+                        &m.end,
+                        cfg.racket_radius,
+                    ))
+                }
+                None => skipped.push((k + 1, ball.position)),
+            }
         }
         let mut entry: Option<PlaneEntry> = None;
         for c in &contacts {
@@ -280,15 +320,28 @@ pub fn simulate(
                 episode.landing = Some(e);
                 episode.exit = e;
                 episode.end = EpisodeEnd::Landed;
-                return finish(episode, &ball, record);
+                return finish(
+                    episode,
+                    &ball,
+                    record,
+                    &skipped,
+                    &state_at,
+                    cfg.racket_radius,
+                );
             }
             if !e.on_table {
                 episode.exit = e;
                 episode.end = EpisodeEnd::FellBelow;
-                return finish(episode, &ball, record);
+                return finish(
+                    episode,
+                    &ball,
+                    record,
+                    &skipped,
+                    &state_at,
+                    cfg.racket_radius,
+                );
             }
         }
-        racket = next;
     }
     episode.exit = PlaneEntry {
         time: steps as f64 * dt,
@@ -296,12 +349,39 @@ pub fn simulate(
         velocity: ball.velocity,
         on_table: false,
     };
-    finish(episode, &ball, record)
+    finish(
+        episode,
+        &ball,
+        record,
+        &skipped,
+        &state_at,
+        cfg.racket_radius,
+    )
 }
 
-fn finish(mut episode: Episode, ball: &Ball, record: usize) -> Episode {
+/// Extra distance (m) on top of the reach bound before the racket is skipped.
+const SKIP_MARGIN: f64 = 0.05;
+
+fn finish(
+    mut episode: Episode,
+    ball: &Ball,
+    record: usize,
+    skipped: &[(usize, Vector3<f64>)],
+    state_at: &impl Fn(usize) -> RacketState,
+    racket_radius: f64,
+) -> Episode {
     if record > 0 {
         episode.ball_path.push(ball.position.into());
+    }
+    // Skipped samples were at least `SKIP_MARGIN` beyond reach; they can only hold the
+    // minimum of a stroke that never came that close.
+    if episode.min_distance > SKIP_MARGIN {
+        for (k, p) in skipped {
+            episode.min_distance =
+                episode
+                    .min_distance
+                    .min(disc_distance(p, &state_at(*k), racket_radius));
+        }
     }
     episode
 }

@@ -429,17 +429,20 @@ impl Physics {
             }
         };
         // Table: the ball's bottom reaches z = 0 moving down, with its centre over the table.
-        let table = seg.crossing(|p, _| p.z - r).filter(|&s| {
+        let table = seg.plane_crossing(2, 1.0, r).filter(|&s| {
             let (p, v) = seg.at(s);
             v.z < 0.0 && p.x.abs() <= 0.5 * c.table_width && p.y.abs() <= 0.5 * c.table_length
         });
         consider(ContactKind::Table, table);
         // Floor.
-        consider(ContactKind::Floor, seg.crossing(|p, _| p.z - r - c.floor_z));
+        consider(
+            ContactKind::Floor,
+            seg.plane_crossing(2, 1.0, r + c.floor_z),
+        );
         // Net: the ball's surface reaches the sheet y = 0 from either side.
         let side = seg.p0.y.signum();
         if side != 0.0 {
-            let net = seg.crossing(|p, _| side * p.y - r).filter(|&s| {
+            let net = seg.plane_crossing(1, side, r).filter(|&s| {
                 let (p, v) = seg.at(s);
                 v.y * side < 0.0
                     && p.x.abs() <= 0.5 * c.table_width + c.net_overhang
@@ -513,9 +516,27 @@ impl Segment {
         (p, v)
     }
 
-    /// First `s ∈ (0, 1]` at which a static contact function turns from positive to non-positive.
-    fn crossing(&self, f: impl Fn(&Vector3<f64>, &Vector3<f64>) -> f64) -> Option<f64> {
-        self.crossing_with(|s, p| f(p, &self.at(s).1))
+    /// First `s ∈ (0, 1]` at which the ball centre reaches the plane
+    /// `side·p[axis] = offset` from the positive side.
+    #[inline]
+    fn plane_crossing(&self, axis: usize, side: f64, offset: f64) -> Option<f64> {
+        let f0 = side * self.p0[axis] - offset;
+        let f1 = side * self.p1[axis] - offset;
+        if f0 <= 0.0 {
+            return None;
+        }
+        if f1 > 0.0 {
+            // The Hermite curve departs from the chord by at most h/4·(|v0 − Δ| + |v1 − Δ|)
+            // along the axis (Δ the chord's velocity): far from the plane at both ends, it
+            // cannot have touched it in between. This skips the midpoint almost always.
+            let chord = (self.p1[axis] - self.p0[axis]) / self.h;
+            let bow =
+                0.25 * self.h * ((self.v0[axis] - chord).abs() + (self.v1[axis] - chord).abs());
+            if f0.min(f1) > bow {
+                return None;
+            }
+        }
+        self.crossing_with(|_, p| side * p[axis] - offset)
     }
 
     /// As [`Segment::crossing`], for a function of the fraction and the position.

@@ -325,6 +325,24 @@ impl Robot {
         }
     }
 
+    /// The shoulder (where the J1 and J2 axes meet), cheaply, without full kinematics.
+    pub fn shoulder(&self, q: &Joints) -> Vector3<f64> {
+        let c = &self.config;
+        let base = Vector3::new(
+            c.base_position[0] + q[0],
+            c.base_position[1] + q[1],
+            c.base_position[2] + q[2],
+        );
+        base + self.base_rotation.column(2) * c.shoulder
+    }
+
+    /// An upper bound on the distance from the shoulder to the racket centre in any posture
+    /// (the sum of the link lengths from the shoulder on).
+    pub fn reach(&self) -> f64 {
+        let c = &self.config;
+        c.upper_arm + 2.0 * c.elbow_offset + c.forearm + c.racket_length
+    }
+
     /// Racket centre and normal.
     pub fn racket_pose(&self, q: &Joints) -> RacketPose {
         self.forward(q).racket

@@ -47,7 +47,7 @@
 //! let task = TableTennisTask::new(TableTennisConfig::default()).unwrap();
 //! let rollout = task.rollout(&task.initial_mean(), 0).unwrap();
 //! assert!(rollout.failure.is_none());
-//! assert!(rollout.reward > 10.0); // the imitated stroke lands within 5 cm of the target
+//! assert!(rollout.reward > 19.0); // the imitated stroke lands within 3 mm of the target
 //! assert_eq!(rollout.outcome.len(), 2);
 //! ```
 
@@ -86,8 +86,9 @@ pub struct TableTennisConfig {
     pub ball_gun: BallGun,
     /// The outcome of experiment 1 or 2.
     pub outcome: OutcomeKind,
-    /// Basis functions per joint DMP (*choice*: 20 reproduce the stroke's hitting state to
-    /// well under a millimetre).
+    /// Basis functions per joint DMP (*choice*: 30 reproduce the stroke's hitting posture
+    /// to 1e-5 rad and land the initial mean 1.2 mm from the player's landing point; the
+    /// rollout cost does not depend on it).
     pub n_basis: usize,
     /// Ridge λ of the imitation regression.
     pub ridge: f64,
@@ -119,7 +120,7 @@ impl Default for TableTennisConfig {
             player: PlayerConfig::default(),
             ball_gun: BallGun::default(),
             outcome: OutcomeKind::LandingPoint,
-            n_basis: 20,
+            n_basis: 30,
             ridge: 1e-6,
             max_time: 3.0,
             max_reward: 20.0,
@@ -166,6 +167,13 @@ pub struct TableTennisTask {
     dmp: Dmp,
     /// Imitated shape weights, one vector per joint.
     weights: Vec<Vec<f64>>,
+    /// Per joint: the DMP rollout from the rest posture with the imitated weights and
+    /// g = ġ = 0.
+    free: Vec<DmpTrajectory>,
+    /// The rollout from 0 with zero weights, g = 1, ġ = 0 (the response to a unit goal).
+    goal_response: DmpTrajectory,
+    /// The rollout from 0 with zero weights, g = 0, ġ = 1.
+    goal_velocity_response: DmpTrajectory,
     mean: Vec<f64>,
     /// RMS residual of the imitation fit per joint.
     residuals: Vec<f64>,
@@ -240,6 +248,13 @@ impl TableTennisTask {
             weights.push(fit.weights);
         }
         let mean: Vec<f64> = plan.q_hit.iter().chain(&plan.qd_hit).copied().collect();
+        let rest = robot.config().rest_posture;
+        let free = (0..DOF)
+            .map(|j| dmp.rollout(rest[j], 0.0, &weights[j], 0.0, 0.0))
+            .collect::<Result<Vec<_>, _>>()?;
+        let zeros = vec![0.0; c.n_basis];
+        let goal_response = dmp.rollout(0.0, 0.0, &zeros, 1.0, 0.0)?;
+        let goal_velocity_response = dmp.rollout(0.0, 0.0, &zeros, 0.0, 1.0)?;
         let task = Self {
             config,
             physics,
@@ -248,6 +263,9 @@ impl TableTennisTask {
             plan,
             dmp,
             weights,
+            free,
+            goal_response,
+            goal_velocity_response,
             mean,
             residuals,
         };
@@ -286,6 +304,11 @@ impl TableTennisTask {
         &self.weights
     }
 
+    /// The DMP shared by all joints (its grid ends at the player's hit).
+    pub fn dmp(&self) -> &Dmp {
+        &self.dmp
+    }
+
     /// RMS residual of each joint's imitation fit (forcing-term units, rad/s² or m/s²).
     pub fn imitation_residuals(&self) -> &[f64] {
         &self.residuals
@@ -302,22 +325,22 @@ impl TableTennisTask {
         let m = (self.config.player.return_duration / dt).round() as usize;
         let mut q = vec![[0.0; DOF]; n + 1 + m];
         let mut qd = vec![[0.0; DOF]; n + 1 + m];
-        let mut out = DmpTrajectory::default();
         let tr = m as f64 * dt;
+        let (gr, vr) = (&self.goal_response, &self.goal_velocity_response);
         for j in 0..DOF {
-            self.dmp.rollout_into(
-                rest[j],
-                0.0,
-                &self.weights[j],
-                theta[j],
-                theta[DOF + j],
-                &mut out,
-            )?;
+            let (g, gd) = (theta[j], theta[DOF + j]);
+            let free = &self.free[j];
             for i in 0..=n {
-                q[i][j] = out.y[i];
-                qd[i][j] = out.yd[i];
+                q[i][j] = free.y[i] + g * gr.y[i] + gd * vr.y[i];
+                let yd = free.yd[i] + g * gr.yd[i] + gd * vr.yd[i];
+                let ydd = free.ydd[i] + g * gr.ydd[i] + gd * vr.ydd[i];
+                // The DMP's semi-implicit Euler velocity is the backward difference of the
+                // positions, half a step late; the mean of it and the next one is centred
+                // on the sample (second order), which the racket's velocity needs.
+                qd[i][j] = yd + 0.5 * dt * ydd;
             }
-            let (y, v, a) = (out.y[n], out.yd[n], out.ydd[n]);
+            let (y, v) = (q[n][j], qd[n][j]);
+            let a = free.ydd[n] + g * gr.ydd[n] + gd * vr.ydd[n];
             for i in 1..=m {
                 let (p, w) = return_to_rest(y, v, a, rest[j], tr, i as f64 * dt);
                 q[n + i][j] = p;
