@@ -299,3 +299,78 @@ fn table_bounce_applies_the_three_factors() {
     );
     assert!((c.velocity_out - expected).norm() < 1e-12);
 }
+
+mod properties {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(200))]
+
+        /// Whatever the closing speed, a ball flying at the disc is hit exactly once and
+        /// leaves with the racket law's normal velocity; it never tunnels.
+        #[test]
+        fn a_ball_aimed_at_the_disc_never_tunnels(
+            ball_speed in 2.0..30.0f64,
+            racket_speed in 0.0..20.0f64,
+            offset_x in -0.03..0.03f64,
+            offset_z in -0.03..0.03f64,
+            phase in 0.0..1.0f64,
+        ) {
+            let p = physics();
+            let dt = p.config().dt;
+            // Start 6 to 9 cm apart, so contacts fall anywhere in a step and gravity moves
+            // the ball by at most a centimetre before the hit.
+            let gap = 0.06 + phase * 0.03;
+            let mut ball = Ball::new(Vector3::new(0.0, 0.0, 3.0), Vector3::new(0.0, -ball_speed, 0.0));
+            let v_r = Vector3::new(0.0, racket_speed, 0.0);
+            let mut racket = RacketState {
+                centre: Vector3::new(offset_x, -gap, 3.0 + offset_z),
+                normal: Vector3::new(0.0, 1.0, 0.0),
+                velocity: v_r,
+                angular_velocity: Vector3::zeros(),
+            };
+            let mut contacts = Vec::new();
+            let mut hit = None;
+            for _ in 0..2000 {
+                let mut end = racket;
+                end.centre += v_r * dt;
+                contacts.clear();
+                let motion = RacketMotion { start: racket, end };
+                p.step(&mut ball, hit.is_none().then_some(&motion), &mut contacts);
+                racket = end;
+                if let Some(c) = contacts.first() {
+                    hit = Some(*c);
+                }
+                if ball.position.y > 0.5 || ball.position.y < -2.0 {
+                    break;
+                }
+            }
+            let c = hit.expect("the ball was hit");
+            prop_assert_eq!(c.kind, ContactKind::Racket);
+            let expected = c.velocity_in.y + 1.78 * (racket_speed - c.velocity_in.y);
+            prop_assert!((c.velocity_out.y - expected).abs() < 1e-9);
+            prop_assert!(ball.velocity.y > 0.0, "the ball flies back");
+        }
+
+        /// Drag only removes energy, with or without spin.
+        #[test]
+        fn flight_energy_is_non_increasing(
+            vx in -10.0..10.0f64, vy in -20.0..20.0f64, vz in -10.0..10.0f64,
+            magnus in 0.0..0.01f64, wx in -100.0..100.0f64, wz in -100.0..100.0f64,
+        ) {
+            let config = PhysicsConfig { magnus, spin: [wx, 0.0, wz], ..PhysicsConfig::default() };
+            let p = Physics::new(config).unwrap();
+            let g = p.config().gravity;
+            let mut ball = Ball::new(Vector3::new(0.0, 0.0, 50.0), Vector3::new(vx, vy, vz));
+            let mut e = ball.specific_energy(g);
+            let mut contacts = Vec::new();
+            for _ in 0..250 {
+                p.step(&mut ball, None, &mut contacts);
+                let e_new = ball.specific_energy(g);
+                prop_assert!(e_new <= e + 1e-9 * e.abs().max(1.0), "{} -> {}", e, e_new);
+                e = e_new;
+            }
+        }
+    }
+}

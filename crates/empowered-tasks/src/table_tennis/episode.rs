@@ -27,7 +27,8 @@ use super::physics::{Ball, Contact, ContactKind, Physics, RacketMotion, RacketSt
 use super::robot::{Joints, Robot};
 
 /// Joint positions and velocities sampled every `dt` from time 0 (the ball's launch).
-/// After the last sample the robot holds the last posture at rest.
+/// After the last sample the robot holds the last posture at rest. [`simulate`] reads one
+/// sample per physics step, so `dt` should equal the physics time step.
 #[derive(Debug, Clone, PartialEq)]
 pub struct JointTrajectory {
     /// Sampling interval; must equal the physics time step.
@@ -55,6 +56,10 @@ impl JointTrajectory {
     }
 
     /// Joint state at sample `k` (held after the end).
+    ///
+    /// # Panics
+    /// If the trajectory has no samples ([`simulate`] substitutes the rest posture for an
+    /// empty trajectory).
     pub fn at(&self, k: usize) -> (Joints, Joints) {
         if k < self.q.len() {
             (self.q[k], self.qd[k])
@@ -169,6 +174,13 @@ pub fn simulate(
     let dt = cfg.dt;
     let r = cfg.ball_radius;
     let steps = (options.max_time / dt).round() as usize;
+    let rest;
+    let trajectory = if trajectory.q.is_empty() || trajectory.qd.len() != trajectory.q.len() {
+        rest = JointTrajectory::constant(robot.config().rest_posture, dt);
+        &rest
+    } else {
+        trajectory
+    };
     let mut ball = ball;
     let mut contacts: Vec<Contact> = Vec::with_capacity(4);
     let state_at = |k: usize| {
@@ -303,13 +315,16 @@ pub fn simulate(
             ));
         }
         if ball.stopped && entry.is_none() {
-            let c = contacts
+            // The floor contact of this step (a ball launched at rest on the floor has none).
+            let (time, position, velocity) = contacts
                 .last()
-                .expect("a stopped ball reached the floor in this step");
+                .map_or((t0, ball.position, before.velocity), |c| {
+                    (t0 + c.step_fraction * dt, c.position, c.velocity_in)
+                });
             entry = Some(PlaneEntry {
-                time: t0 + c.step_fraction * dt,
-                position: c.position,
-                velocity: c.velocity_in,
+                time,
+                position,
+                velocity,
                 on_table: false,
             });
         }

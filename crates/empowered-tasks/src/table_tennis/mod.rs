@@ -19,3 +19,5 @@ pub mod robot;
 /// callers use the matching version).
 pub use nalgebra::Vector3;
 pub mod task;
+
+pub use task::{OutcomeKind, TableTennisConfig, TableTennisTask, TableTennisTrace};

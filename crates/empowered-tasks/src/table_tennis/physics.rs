@@ -315,9 +315,10 @@ impl Physics {
     /// Advances the ball by one time step `dt`, resolving every contact inside the step.
     ///
     /// `racket` is the racket's motion over this step, or `None` when the racket takes no
-    /// part (not yet near, or it has already hit the ball: at most one hit per stroke is
-    /// the caller's rule, see [`Physics::step`]'s use in the task). Resolved contacts are
-    /// appended to `contacts` in time order.
+    /// part. The racket hits at most once per call; the rule of at most one hit per
+    /// stroke is kept by the caller passing `None` after a hit, as
+    /// [`super::episode::simulate`] does. Resolved contacts are appended to `contacts` in
+    /// time order.
     pub fn step(
         &self,
         ball: &mut Ball,

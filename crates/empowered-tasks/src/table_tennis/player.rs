@@ -101,12 +101,12 @@ impl BallGun {
     /// noise is off, without touching `rng`).
     pub fn launch<R: Rng + ?Sized>(&self, rng: &mut R) -> Ball {
         let mut ball = self.nominal();
-        if self.position_noise > 0.0 {
-            let n = Normal::new(0.0, self.position_noise).expect("validated std");
+        // An invalid (negative or non-finite) level adds no noise; `validate` reports it.
+        let normal = |std: f64| Normal::new(0.0, std).ok().filter(|_| std > 0.0);
+        if let Some(n) = normal(self.position_noise) {
             ball.position += Vector3::from_fn(|_, _| n.sample(rng));
         }
-        if self.velocity_noise > 0.0 {
-            let n = Normal::new(0.0, self.velocity_noise).expect("validated std");
+        if let Some(n) = normal(self.velocity_noise) {
             ball.velocity += Vector3::from_fn(|_, _| n.sample(rng));
         }
         ball

@@ -67,8 +67,9 @@ pub struct RobotConfig {
     pub lower: Joints,
     /// Upper joint limits.
     pub upper: Joints,
-    /// The rest posture the player's strokes start from and return to (*choice*: the
-    /// racket in front of the robot's right-hand side, about 0.2 m above the table).
+    /// The rest posture the player's strokes start from and return to (*choice*: elbow
+    /// bent, the racket hanging beside and below the base at about (0.21, −2.52, −0.29),
+    /// out of the incoming ball's path).
     pub rest_posture: Joints,
 }
 
@@ -199,8 +200,8 @@ const IK_POSTURE_GAIN: f64 = 0.1;
 pub struct Robot {
     config: RobotConfig,
     base_rotation: Matrix3<f64>,
-    /// DH (a, α, d) per arm joint.
-    dh: [(f64, f64, f64); 6],
+    /// DH (a, sin α, cos α, d) per arm joint; α = ±π/2 exactly, so sin α = ±1, cos α = 0.
+    dh: [(f64, f64, f64, f64); 6],
 }
 
 impl Robot {
@@ -245,14 +246,13 @@ impl Robot {
                 )));
             }
         }
-        use std::f64::consts::FRAC_PI_2 as H;
         let dh = [
-            (0.0, -H, 0.0),
-            (0.0, H, 0.0),
-            (config.elbow_offset, -H, config.upper_arm),
-            (-config.elbow_offset, H, 0.0),
-            (0.0, -H, config.forearm),
-            (0.0, H, 0.0),
+            (0.0, -1.0, 0.0, 0.0),
+            (0.0, 1.0, 0.0, 0.0),
+            (config.elbow_offset, -1.0, 0.0, config.upper_arm),
+            (-config.elbow_offset, 1.0, 0.0, 0.0),
+            (0.0, -1.0, 0.0, config.forearm),
+            (0.0, 1.0, 0.0, 0.0),
         ];
         // Upside down: rotated by π about the world x axis.
         let base_rotation = Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0);
@@ -295,12 +295,11 @@ impl Robot {
         let mut rot = self.base_rotation;
         let mut pos = base + rot.column(2) * c.shoulder;
         let mut elbow = pos;
-        for (j, &(a, alpha, d)) in self.dh.iter().enumerate() {
+        for (j, &(a, sa, ca, d)) in self.dh.iter().enumerate() {
             // Joint j rotates about the current z axis through the current origin.
             origins[3 + j] = pos;
             axes[3 + j] = rot.column(2).into_owned();
             let (st, ct) = q[3 + j].sin_cos();
-            let (sa, ca) = alpha.sin_cos();
             // Rz(θ)·Tz(d)·Tx(a)·Rx(α) in the current frame.
             let local = Matrix3::new(ct, -st * ca, st * sa, st, ct * ca, -ct * sa, 0.0, sa, ca);
             let offset = Vector3::new(a * ct, a * st, d);

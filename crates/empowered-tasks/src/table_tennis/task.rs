@@ -21,7 +21,7 @@
 //!
 //! | failure | when | reward |
 //! |---|---|---|
-//! | `"non_finite"` | the joint trajectory or the simulation is NaN/infinite | `−non_finite_distance` (2 m) |
+//! | `"non_finite"` | the joint trajectory or the simulation is NaN/infinite | `−non_finite_distance` (2 m) for a trajectory (the outcome is then taken at the launch); the miss reward so far for the simulation |
 //! | `"joint_limits"` | the joint trajectory leaves the joint limits | the miss reward of the trajectory clamped into the limits, as a miss even if it hits |
 //! | `"no_hit"` | the racket never touches the ball | the miss reward |
 //! | `"no_landing"` | hit, but the ball does not enter the table plane within `max_time` | the miss reward |
@@ -140,7 +140,8 @@ impl Default for TableTennisConfig {
 pub struct TableTennisTrace {
     /// Ball centre every `trace_every` steps, and at the end.
     pub ball_path: Vec<[f64; 3]>,
-    /// Racket centre every `trace_every` steps (until the episode ends).
+    /// Racket centre every `trace_every` steps until the hit (after it the racket takes no
+    /// part and is not computed; [`TableTennisTask::joint_trajectory`] has the full stroke).
     pub racket_path: Vec<[f64; 3]>,
     /// The returned ball's landing point (x, y) in the table plane, if it landed.
     pub landing_point: Option<[f64; 2]>,
@@ -152,7 +153,8 @@ pub struct TableTennisTrace {
     pub hit_time: Option<f64>,
     /// Link points of the robot at the hit (see [`Robot::link_positions`]).
     pub links_at_hit: Option<Vec<[f64; 3]>>,
-    /// Smallest ball–racket distance before the hit.
+    /// Smallest ball–racket distance before the hit (`non_finite_distance` when the
+    /// trajectory was not simulated).
     pub min_distance: f64,
 }
 
@@ -174,9 +176,19 @@ pub struct TableTennisTask {
     goal_response: DmpTrajectory,
     /// The rollout from 0 with zero weights, g = 0, ġ = 1.
     goal_velocity_response: DmpTrajectory,
+    /// The return to rest, per sample after the hit: responses to a unit position offset
+    /// from rest, unit velocity and unit acceleration at the hit.
+    return_basis: Vec<ReturnSample>,
     mean: Vec<f64>,
     /// RMS residual of the imitation fit per joint.
     residuals: Vec<f64>,
+}
+
+/// One sample of the return-to-rest responses (see `TableTennisTask::return_basis`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct ReturnSample {
+    position: [f64; 3],
+    velocity: [f64; 3],
 }
 
 /// The task's name.
@@ -255,6 +267,20 @@ impl TableTennisTask {
         let zeros = vec![0.0; c.n_basis];
         let goal_response = dmp.rollout(0.0, 0.0, &zeros, 1.0, 0.0)?;
         let goal_velocity_response = dmp.rollout(0.0, 0.0, &zeros, 0.0, 1.0)?;
+        let m = (c.player.return_duration / dt).round() as usize;
+        let tr = m as f64 * dt;
+        let return_basis = (1..=m)
+            .map(|i| {
+                let t = i as f64 * dt;
+                let (p0, v0) = return_to_rest(1.0, 0.0, 0.0, 0.0, tr, t);
+                let (p1, v1) = return_to_rest(0.0, 1.0, 0.0, 0.0, tr, t);
+                let (p2, v2) = return_to_rest(0.0, 0.0, 1.0, 0.0, tr, t);
+                ReturnSample {
+                    position: [p0, p1, p2],
+                    velocity: [v0, v1, v2],
+                }
+            })
+            .collect();
         let task = Self {
             config,
             physics,
@@ -266,6 +292,7 @@ impl TableTennisTask {
             free,
             goal_response,
             goal_velocity_response,
+            return_basis,
             mean,
             residuals,
         };
@@ -322,30 +349,54 @@ impl TableTennisTask {
         let dt = self.physics.config().dt;
         let rest = self.robot.config().rest_posture;
         let n = self.dmp.n_steps();
-        let m = (self.config.player.return_duration / dt).round() as usize;
-        let mut q = vec![[0.0; DOF]; n + 1 + m];
-        let mut qd = vec![[0.0; DOF]; n + 1 + m];
-        let tr = m as f64 * dt;
         let (gr, vr) = (&self.goal_response, &self.goal_velocity_response);
-        for j in 0..DOF {
-            let (g, gd) = (theta[j], theta[DOF + j]);
-            let free = &self.free[j];
-            for i in 0..=n {
-                q[i][j] = free.y[i] + g * gr.y[i] + gd * vr.y[i];
-                let yd = free.yd[i] + g * gr.yd[i] + gd * vr.yd[i];
-                let ydd = free.ydd[i] + g * gr.ydd[i] + gd * vr.ydd[i];
+        let (g, gd): (Joints, Joints) = (
+            std::array::from_fn(|j| theta[j]),
+            std::array::from_fn(|j| theta[DOF + j]),
+        );
+        let len = n + 1 + self.return_basis.len();
+        let mut q = Vec::with_capacity(len);
+        let mut qd = Vec::with_capacity(len);
+        for i in 0..=n {
+            let (b, c) = (
+                (gr.y[i], gr.yd[i], gr.ydd[i]),
+                (vr.y[i], vr.yd[i], vr.ydd[i]),
+            );
+            let mut qi = [0.0; DOF];
+            let mut qdi = [0.0; DOF];
+            for j in 0..DOF {
+                let free = &self.free[j];
+                qi[j] = free.y[i] + g[j] * b.0 + gd[j] * c.0;
+                let yd = free.yd[i] + g[j] * b.1 + gd[j] * c.1;
+                let ydd = free.ydd[i] + g[j] * b.2 + gd[j] * c.2;
                 // The DMP's semi-implicit Euler velocity is the backward difference of the
                 // positions, half a step late; the mean of it and the next one is centred
                 // on the sample (second order), which the racket's velocity needs.
-                qd[i][j] = yd + 0.5 * dt * ydd;
+                qdi[j] = yd + 0.5 * dt * ydd;
             }
-            let (y, v) = (q[n][j], qd[n][j]);
-            let a = free.ydd[n] + g * gr.ydd[n] + gd * vr.ydd[n];
-            for i in 1..=m {
-                let (p, w) = return_to_rest(y, v, a, rest[j], tr, i as f64 * dt);
-                q[n + i][j] = p;
-                qd[n + i][j] = w;
+            q.push(qi);
+            qd.push(qdi);
+        }
+        // The return to rest is linear in the DMP's final state: a fixed combination of
+        // precomputed quintic responses.
+        let (y, v) = (q[n], qd[n]);
+        let a: Joints =
+            std::array::from_fn(|j| self.free[j].ydd[n] + g[j] * gr.ydd[n] + gd[j] * vr.ydd[n]);
+        for basis in &self.return_basis {
+            let mut qi = [0.0; DOF];
+            let mut qdi = [0.0; DOF];
+            for j in 0..DOF {
+                let offset = (y[j] - rest[j], v[j], a[j]);
+                qi[j] = rest[j]
+                    + basis.position[0] * offset.0
+                    + basis.position[1] * offset.1
+                    + basis.position[2] * offset.2;
+                qdi[j] = basis.velocity[0] * offset.0
+                    + basis.velocity[1] * offset.1
+                    + basis.velocity[2] * offset.2;
             }
+            q.push(qi);
+            qd.push(qdi);
         }
         Ok(JointTrajectory { dt, q, qd })
     }
@@ -377,7 +428,7 @@ impl TableTennisTask {
                 hit: false,
                 hit_time: None,
                 links_at_hit: None,
-                min_distance: f64::INFINITY,
+                min_distance: self.config.non_finite_distance,
             };
             let rollout = Rollout {
                 reward: -self.config.non_finite_distance,
@@ -543,14 +594,4 @@ impl Task for TableTennisTask {
     ) -> Result<(Rollout, Self::Trace), TaskError> {
         self.run(theta, seed, true)
     }
-}
-
-/// Joint state helper for callers: θ split into goals and goal velocities.
-pub fn split_theta(theta: &[f64]) -> Option<(Joints, Joints)> {
-    (theta.len() == 2 * DOF).then(|| {
-        (
-            std::array::from_fn(|i| theta[i]),
-            std::array::from_fn(|i| theta[DOF + i]),
-        )
-    })
 }
