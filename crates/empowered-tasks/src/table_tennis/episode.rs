@@ -163,6 +163,9 @@ pub fn disc_distance(point: &Vector3<f64>, racket: &RacketState, radius: f64) ->
 /// provably out of the racket's reach (farther from the shoulder than the arm's total
 /// length plus the disc radius plus a margin). The closest approach is still exact: the
 /// skipped samples are kept and measured afterwards if they could hold the minimum.
+///
+/// An empty trajectory (or one whose `q` and `qd` differ in length) keeps the robot at its
+/// rest posture.
 pub fn simulate(
     physics: &Physics,
     robot: &Robot,
