@@ -9,6 +9,23 @@
 //! - [`robot`]: forward kinematics, Jacobians and damped-least-squares inverse kinematics.
 //! - [`player`]: the ball gun and the hand-coded player whose stroke is imitated.
 //! - [`episode`]: one simulated episode of ball and kinematically tracked racket.
+//! - [`task`]: the [`crate::Task`] over 18 DMP goal parameters, with its rewards,
+//!   outcomes and failure reasons.
+//!
+//! ```
+//! use empowered_tasks::table_tennis::{OutcomeKind, TableTennisConfig, TableTennisTask};
+//! use empowered_tasks::Task;
+//!
+//! // Experiment 2 of the thesis: the outcome is the ball's speed at the landing.
+//! let config = TableTennisConfig { outcome: OutcomeKind::ImpactSpeed, ..Default::default() };
+//! let task = TableTennisTask::new(config)?;
+//! let mut theta = task.initial_mean();
+//! theta[9 + 5] += 0.3; // a faster elbow (J3) at the hit
+//! let (rollout, trace) = task.rollout_with_trace(&theta, 7)?;
+//! assert!(rollout.reward.is_finite() && trace.ball_path.len() > 10);
+//! println!("reward {:.2}, speed {:?}, failure {:?}", rollout.reward, rollout.outcome, rollout.failure);
+//! # Ok::<(), empowered_tasks::TaskError>(())
+//! ```
 
 pub mod episode;
 pub mod physics;
