@@ -355,3 +355,19 @@ fn initial_distribution_mostly_hits_and_explores() {
         "spread ({sx}, {sy})"
     );
 }
+
+#[test]
+fn left_ball_gun_variant_is_imitated_too() {
+    let config = TableTennisConfig {
+        ball_gun: BallGun {
+            variant: GunVariant::Left,
+            ..BallGun::default()
+        },
+        ..Default::default()
+    };
+    let task = TableTennisTask::new(config).unwrap();
+    let r = task.rollout(&task.initial_mean(), 0).unwrap();
+    // Measured: 19.53.
+    assert_eq!(r.failure, None);
+    assert!(r.reward > 19.0, "{}", r.reward);
+}
