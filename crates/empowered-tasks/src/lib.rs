@@ -4,6 +4,7 @@
 
 pub mod dmp;
 pub mod reaching;
+pub mod table_tennis;
 pub mod task;
 
 pub use dmp::{Dmp, DmpConfig, DmpError};
