@@ -221,21 +221,21 @@ impl SettingSpec {
             )));
         }
         if let Some(e) = self.epsilon {
-            if !(e > 0.0) || !e.is_finite() {
+            if !(e.is_finite() && e > 0.0) {
                 return Err(ExperimentError::Config(format!(
                     "settings[{index}].epsilon = {e}: must be > 0"
                 )));
             }
         }
         if let Some(b) = self.beta {
-            if !(b >= 0.0) || !b.is_finite() {
+            if !(b.is_finite() && b >= 0.0) {
                 return Err(ExperimentError::Config(format!(
                     "settings[{index}].beta = {b}: must be ≥ 0"
                 )));
             }
         }
         if let Some(s) = self.sigma0 {
-            if !(s > 0.0) || !s.is_finite() {
+            if !(s.is_finite() && s > 0.0) {
                 return Err(ExperimentError::Config(format!(
                     "settings[{index}].sigma0 = {s}: must be > 0"
                 )));
@@ -275,7 +275,7 @@ impl ExperimentConfig {
                 self.samples
             ));
         }
-        if !(self.epsilon > 0.0) || !self.epsilon.is_finite() {
+        if !(self.epsilon.is_finite() && self.epsilon > 0.0) {
             return bad(format!("epsilon = {}: must be > 0", self.epsilon));
         }
         if !TASKS.contains(&self.task.name.as_str()) {

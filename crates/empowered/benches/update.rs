@@ -9,7 +9,10 @@ use empowered::{
 };
 use rand::RngExt;
 
-fn batch() -> (Gaussian, Vec<Vec<f64>>, Vec<f64>, Vec<Vec<f64>>) {
+/// (distribution, thetas, rewards, outcomes)
+type Fixture = (Gaussian, Vec<Vec<f64>>, Vec<f64>, Vec<Vec<f64>>);
+
+fn batch() -> Fixture {
     let q = Gaussian::isotropic(vec![0.0; 30], 1.0).unwrap();
     let thetas = sample_population(&q, 50, 3, 0);
     let mut rng = stream(4, &[]);

@@ -318,13 +318,13 @@ impl EmpoweredDual<'_> {
 
     /// The combined standardised "rewards" c_i = r'_i + β' ν·φ_i.
     fn combined(&self, nu: &[f64]) -> Vec<f64> {
-        let k = self.k();
         (0..self.r.len())
             .map(|i| {
-                let mut s = 0.0;
-                for j in 0..k {
-                    s += self.phi[(i, j)] * nu[j];
-                }
+                let s: f64 = nu
+                    .iter()
+                    .enumerate()
+                    .map(|(j, v)| self.phi[(i, j)] * v)
+                    .sum();
                 self.r[i] + self.beta * s
             })
             .collect()

@@ -122,7 +122,7 @@ impl EmpoweredConfig {
     /// Checks every field's range.
     pub fn validate(&self) -> Result<(), Error> {
         check_epsilon(self.epsilon)?;
-        if !(self.beta >= 0.0) || !self.beta.is_finite() {
+        if !(self.beta.is_finite() && self.beta >= 0.0) {
             return Err(Error::param(
                 "beta",
                 self.beta,
@@ -150,7 +150,7 @@ impl EmpoweredConfig {
                 "features.widths needs features.centers: pin both, or neither".into(),
             ));
         }
-        if !(self.features.min_width_cells >= 0.0) || !self.features.min_width_cells.is_finite() {
+        if !(self.features.min_width_cells.is_finite() && self.features.min_width_cells >= 0.0) {
             return Err(Error::param(
                 "features.min_width_cells",
                 self.features.min_width_cells,
@@ -158,7 +158,7 @@ impl EmpoweredConfig {
             ));
         }
         if let Matching::L2 { lambda } = self.matching {
-            if !(lambda > 0.0) || !lambda.is_finite() {
+            if !(lambda.is_finite() && lambda > 0.0) {
                 return Err(Error::param(
                     "matching.l2.lambda",
                     lambda,
@@ -166,7 +166,7 @@ impl EmpoweredConfig {
                 ));
             }
         }
-        if !(self.nu_bound > 0.0) {
+        if !(self.nu_bound.is_finite() && self.nu_bound > 0.0) {
             return Err(Error::param("nu_bound", self.nu_bound, "must be > 0"));
         }
         if self.max_iterations == 0 {

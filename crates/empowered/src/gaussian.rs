@@ -84,11 +84,7 @@ impl Gaussian {
         let chol = Cholesky::new(cov.clone())
             .ok_or_else(|| Error::NotPositiveDefinite("Cholesky factorisation failed".into()))?
             .l();
-        if chol
-            .diagonal()
-            .iter()
-            .any(|&v| !(v > 0.0) || !v.is_finite())
-        {
+        if chol.diagonal().iter().any(|&v| !(v.is_finite() && v > 0.0)) {
             return Err(Error::NotPositiveDefinite("a pivot is not positive".into()));
         }
         Ok(Gaussian { mean, cov, chol })
@@ -114,7 +110,7 @@ impl Gaussian {
     /// N(mean, diag(variances)).
     pub fn diagonal(mean: Vec<f64>, variances: Vec<f64>) -> Result<Self, Error> {
         check_len("variances", mean.len(), variances.len())?;
-        if let Some(i) = variances.iter().position(|v| !(*v > 0.0) || !v.is_finite()) {
+        if let Some(i) = variances.iter().position(|v| !(v.is_finite() && *v > 0.0)) {
             return Err(Error::NotPositiveDefinite(format!(
                 "variance {i} is {}, every variance must be positive and finite",
                 variances[i]
@@ -227,7 +223,7 @@ impl Gaussian {
             return Err(Error::InvalidInput("weights must be non-negative".into()));
         }
         let total: f64 = weights.iter().sum();
-        if !(total > 0.0) {
+        if !(total.is_finite() && total > 0.0) {
             return Err(Error::InvalidInput(
                 "weights must have a positive sum".into(),
             ));

@@ -63,7 +63,7 @@ impl BoxRegion {
         check_finite("outcome box lower corner", &lower)?;
         check_finite("outcome box upper corner", &upper)?;
         for (i, (l, u)) in lower.iter().zip(&upper).enumerate() {
-            if !(l < u) {
+            if l.partial_cmp(u) != Some(std::cmp::Ordering::Less) {
                 return Err(Error::InvalidRegion(format!(
                     "dimension {i} is empty or inverted: lower {l} must be below upper {u}"
                 )));
@@ -139,7 +139,7 @@ impl RbfFeatures {
             check_len(&format!("RBF centre {i}"), d, c.len())?;
             check_finite(&format!("RBF centre {i}"), c)?;
         }
-        if let Some(i) = widths.iter().position(|w| !(*w > 0.0) || !w.is_finite()) {
+        if let Some(i) = widths.iter().position(|w| !(w.is_finite() && *w > 0.0)) {
             return Err(Error::InvalidInput(format!(
                 "RBF width {i} is {}; widths must be positive and finite",
                 widths[i]

@@ -56,7 +56,7 @@ impl RepsConfig {
 }
 
 pub(crate) fn check_epsilon(epsilon: f64) -> Result<(), Error> {
-    if !(epsilon > 0.0) || !epsilon.is_finite() {
+    if !(epsilon.is_finite() && epsilon > 0.0) {
         return Err(Error::param(
             "epsilon",
             epsilon,
@@ -85,7 +85,7 @@ pub fn standardize(rewards: &[f64]) -> (Vec<f64>, f64) {
     let mean = rewards.iter().sum::<f64>() / n;
     let var = rewards.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / n;
     let mut s = var.sqrt();
-    if !(s > 1e-300) || !s.is_finite() {
+    if !(s.is_finite() && s > 1e-300) {
         s = 1.0;
     }
     (rewards.iter().map(|r| (r - max) / s).collect(), s)

@@ -29,6 +29,8 @@ use crate::ExperimentError;
 pub const BETAS: [f64; 3] = [100.0, 1_000.0, 10_000.0];
 
 /// Table 5.1 of the thesis: (policy entropy, outcome entropy, average reward).
+// The thesis's std 6.28 happens to look like τ; it is a measurement.
+#[allow(clippy::approx_constant)]
 pub fn thesis_table() -> Vec<(&'static str, [(f64, f64); 3])> {
     vec![
         (
