@@ -46,6 +46,9 @@ pub struct IterationRecord {
     pub feature_residual: Option<f64>,
     /// Solver status of the update.
     pub solver_status: Option<String>,
+    /// Solver iterations of the update.
+    #[serde(default)]
+    pub solver_iterations: usize,
     /// Outcomes clamped into the region by the update.
     pub clamped_outcomes: usize,
     /// Failed rollouts of the batch, by reason.
@@ -284,6 +287,7 @@ fn batch_metrics(policy: &Gaussian, ev: &Evaluated, iteration: usize) -> Iterati
         eta: None,
         feature_residual: None,
         solver_status: None,
+        solver_iterations: 0,
         clamped_outcomes: 0,
         failures: ev.failures.clone(),
     }
@@ -320,6 +324,7 @@ pub fn run_trial<T: Task>(
         rec.feature_residual = report.feature_residual;
         rec.solver_status = Some(format!("{:?}", report.solver_status));
         rec.clamped_outcomes = report.clamped_outcomes;
+        rec.solver_iterations = report.solver_iterations;
         observer.on_iteration(&label, trial, &rec);
         records.push(rec);
     }

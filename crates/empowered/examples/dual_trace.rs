@@ -53,6 +53,18 @@ fn main() {
         sol.status,
         sol.iterations
     );
+    let mut x = vec![sol.eta.ln()];
+    x.extend(&sol.nu);
+    let t = std::time::Instant::now();
+    for _ in 0..100 {
+        std::hint::black_box(dual.eval(&x, false));
+    }
+    println!("eval(value+gradient): {:?}", t.elapsed() / 100);
+    let t = std::time::Instant::now();
+    for _ in 0..100 {
+        std::hint::black_box(dual.eval(&x, true));
+    }
+    println!("eval(+hessian): {:?}", t.elapsed() / 100);
     for (i, h) in sol.history.iter().enumerate() {
         println!(
             "{i:3} g {:.12e} res {:.3e} deta {:.3e} trials {}",

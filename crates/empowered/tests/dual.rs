@@ -160,7 +160,11 @@ fn every_solution_respects_the_kl_bound() {
 
 #[test]
 fn exact_matching_converges_on_spread_outcomes() {
-    let opts = SolverOptions::default();
+    // Strict mode: solve the dual itself to tolerance, without the weight-based stop.
+    let opts = SolverOptions {
+        weight_tolerance: 0.0,
+        ..SolverOptions::default()
+    };
     for trial in 0..20 {
         let p = problem_in(5000 + trial, 50, 20, (-1.0, 1.0), (-1.0, 1.0));
         let reps = solve_reps(&p.r, 0.5, &opts);
@@ -201,7 +205,11 @@ fn exact_matching_converges_on_spread_outcomes() {
 #[test]
 fn concentrated_outcomes_match_closely_or_report_the_bound() {
     // Outcomes in a quarter of the region: exact matching needs a strongly peaked p̂.
-    let opts = SolverOptions::default();
+    // Strict mode: solve the dual itself to tolerance, without the weight-based stop.
+    let opts = SolverOptions {
+        weight_tolerance: 0.0,
+        ..SolverOptions::default()
+    };
     for trial in 0..20 {
         let p = problem(7000 + trial, 50, 20);
         let reps = solve_reps(&p.r, 0.5, &opts);
@@ -247,5 +255,46 @@ fn concentrated_outcomes_match_closely_or_report_the_bound() {
         if at_bound > 0 {
             assert_eq!(sol.status, empowered::SolverStatus::BoundHit);
         }
+    }
+}
+
+#[test]
+fn the_opt_in_weight_based_stop_stays_close_to_the_strict_solution() {
+    let strict = SolverOptions {
+        weight_tolerance: 0.0,
+        ..SolverOptions::default()
+    };
+    let fast = SolverOptions {
+        weight_tolerance: 1e-6,
+        ..SolverOptions::default()
+    };
+    for trial in 0..20 {
+        let p = if trial % 2 == 0 {
+            problem(9000 + trial, 50, 20)
+        } else {
+            problem_in(9000 + trial, 50, 20, (-1.0, 1.0), (-1.0, 1.0))
+        };
+        let reps = solve_reps(&p.r, 0.5, &strict);
+        let dual = EmpoweredDual {
+            r: &p.r,
+            phi: &p.phi,
+            gt: &p.g,
+            log_w: &p.log_w,
+            beta: 1.0,
+            epsilon: 0.5,
+            l2: 0.0,
+        };
+        let a = dual.solve(reps.eta, &strict);
+        let b = dual.solve(reps.eta, &fast);
+        let diff = a
+            .weights
+            .iter()
+            .zip(&b.weights)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+        // Weights average 1/50 = 0.02; the early stop may move them by up to a tenth of
+        // that (1.3e-3 was the largest difference measured on these 20 problems).
+        assert!(diff < 2e-3, "trial {trial}: weights differ by {diff}");
+        assert!(b.kl <= 0.5 * (1.0 + 1e-9));
     }
 }

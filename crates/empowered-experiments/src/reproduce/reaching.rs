@@ -3,15 +3,21 @@
 //! ## Choice of β
 //!
 //! β is in reward units: the update trades one nat of outcome entropy against β units of
-//! reward. Our reward is the thesis's formula (−10⁵·d² − 0.7·Σuᵀu), and at convergence
-//! its spread over a batch is of the order of 10³–10⁴, as in Table 5.1. The three values
-//! [`BETAS`] span the same range of behaviour as the thesis's 100/1,000/10,000: the
-//! smallest already lifts the outcome entropy clearly above REPS at a small cost in
-//! reward, the middle one keeps the reward within the margin checked by
-//! [`reproduce`], and the largest spreads the middle joint along wide arcs at a visible
-//! cost. They were chosen by running this reproduction over a grid of β values and
-//! keeping the three that give that picture; the table written by the run shows what
-//! they do.
+//! reward. Our reward is the thesis's formula (−10⁵·d² − 0.7·Σuᵀu), but the thesis's β
+//! values are tied to its own implementation (its dual solver, feature widths and
+//! stopping rule), so we chose ours by behaviour. A sweep over β ∈ {3, 10, 30, 100, 300,
+//! 1000, 3000} (3 trials, seed 2017, 75 iterations) gave final outcome entropies of
+//! −9.9, −9.8, −12.1, −5.9, −4.5, −1.1 and −0.7 nats against −17.2 for REPS, with mean
+//! rewards of −3625, −1217, −915, −1999, −1488, −3477 and −7808 against −1457. The
+//! thesis's three settings go from "clearly more diverse than REPS at about REPS's
+//! reward" to "much more diverse at a visible cost"; [`BETAS`] = 30 / 300 / 3000 spans the
+//! same range here, one decade below the thesis's 100 / 1,000 / 10,000. Below β ≈ 30 the
+//! trial-to-trial spread (±3–4 nats) is larger than the effect of β.
+//!
+//! The baselines: MORE runs with ε = 0.5 like the others and its default entropy
+//! schedule (γ = 0.99, h₀ = −75); CMA-ES starts from the initial policy's mean with
+//! σ₀ = 0.3 in units of the initial standard deviations (better than 0.1 or 1 in the
+//! same sweep) and population 50.
 
 use empowered_plot::{
     arm_postures, learning_curves, scatter_panels, ArmPanel, ArmPostures, CurvePanel, CurveSeries,
@@ -26,7 +32,7 @@ use crate::experiment::{run_experiment, ExperimentResults, RunOptions, SettingSu
 use crate::ExperimentError;
 
 /// The β values of our three Empowered Skills settings.
-pub const BETAS: [f64; 3] = [100.0, 1_000.0, 10_000.0];
+pub const BETAS: [f64; 3] = [30.0, 300.0, 3_000.0];
 
 /// Table 5.1 of the thesis: (policy entropy, outcome entropy, average reward).
 // The thesis's std 6.28 happens to look like τ; it is a measurement.
@@ -83,7 +89,10 @@ pub fn reaching_config(opts: &ReproduceOptions) -> ExperimentConfig {
     settings.extend(BETAS.iter().map(|b| SettingSpec::empowered(*b)));
     if !opts.skip_baselines {
         settings.push(SettingSpec::new(AlgorithmKind::More));
-        settings.push(SettingSpec::new(AlgorithmKind::Cmaes));
+        settings.push(SettingSpec {
+            sigma0: Some(0.3),
+            ..SettingSpec::new(AlgorithmKind::Cmaes)
+        });
     }
     ExperimentConfig {
         name: "reaching".into(),
@@ -124,11 +133,11 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<ReproduceReport, ExperimentE
         .collect();
     let mut notes = vec![
         format!(
-            "β: ours {:?} stand in for the thesis's 100 / 1,000 / 10,000 (rows matched by position); see the module docs for how they were chosen.",
+            "β: ours {:?} stand in for the thesis's 100 / 1,000 / 10,000 (rows matched by position); they were chosen by a sweep described in the docs of `reproduce::reaching`.",
             BETAS
         ),
         "Policy entropy is ½·ln det(2πe·Σ) of the final 30-D search distribution; outcome entropy is the entropy of a Gaussian fitted to the 50 middle-joint positions; k-NN is the Kozachenko–Leonenko estimate (k = 3) of the same points.".into(),
-        format!("ε = {} for REPS, Empowered Skills and MORE; CMA-ES uses population {} and σ₀ = 1 in units of the initial standard deviations.", config.epsilon, config.samples),
+        format!("ε = {} for REPS, Empowered Skills and MORE; MORE keeps its default entropy schedule (γ = 0.99, h₀ = −75); CMA-ES uses population {} and σ₀ = 0.3 in units of the initial standard deviations.", config.epsilon, config.samples),
     ];
     notes.extend(checks.iter().cloned());
     let table = comparison_table(
