@@ -42,9 +42,9 @@ pub struct UpdateInput {
     /// KL bound ε (default 0.5).
     #[serde(default = "default_epsilon")]
     pub epsilon: f64,
-    /// Outcome-entropy weight β (Empowered Skills; default 0).
+    /// Outcome-entropy weight β (Empowered Skills only; default 0).
     #[serde(default)]
-    pub beta: f64,
+    pub beta: Option<f64>,
     /// The search distribution that drew the samples.
     pub distribution: GaussianRepr,
     /// The evaluated samples.
@@ -122,14 +122,64 @@ pub struct UpdateOutput {
 /// assert!(empowered_experiments::offline::update_json("{}").is_err());
 /// ```
 pub fn update_json(text: &str) -> Result<String, ExperimentError> {
-    let input: UpdateInput = serde_json::from_str(text)
-        .map_err(|e| ExperimentError::Config(format!("the update input is not valid: {e}")))?;
+    let input: UpdateInput = serde_json::from_str(text).map_err(|e| {
+        let msg = e.to_string();
+        // JSON has no NaN or infinity: serde_json reports an overflowing literal such as
+        // 1e400 as "number out of range", and a bare `NaN` as "expected value".
+        let hint = if msg.starts_with("number out of range") {
+            " (every number must be finite: NaN and ±infinity are not allowed)"
+        } else {
+            ""
+        };
+        ExperimentError::Config(format!("the update input is not valid: {msg}{hint}"))
+    })?;
     let out = update(&input)?;
     serde_json::to_string_pretty(&out).map_err(|e| ExperimentError::Io(e.to_string()))
 }
 
+/// Refuses keys that the chosen algorithm and outcome space would silently ignore.
+fn check_keys(input: &UpdateInput) -> Result<(), ExperimentError> {
+    let given = |key: &str, present: bool| present.then(|| key.to_string());
+    let (ignored, why) = match input.algorithm.as_str() {
+        "reps" => (
+            [
+                given("beta", input.beta.is_some()),
+                given("outcome_space", input.outcome_space.is_some()),
+                given("categories", input.categories.is_some()),
+                given("features", input.features.is_some()),
+                given("feature_count", input.feature_count.is_some()),
+                given("grid_points_per_dim", input.grid_points_per_dim.is_some()),
+                given("matching", input.matching.is_some()),
+            ]
+            .into_iter()
+            .flatten()
+            .collect::<Vec<_>>(),
+            "is only used by algorithm \"empowered\"",
+        ),
+        "empowered" if input.categories.is_some() => (
+            [
+                given("features", input.features.is_some()),
+                given("feature_count", input.feature_count.is_some()),
+                given("grid_points_per_dim", input.grid_points_per_dim.is_some()),
+            ]
+            .into_iter()
+            .flatten()
+            .collect(),
+            "is only used with a continuous `outcome_space` (finite outcomes use one-hot features)",
+        ),
+        _ => (Vec::new(), ""),
+    };
+    match ignored.first() {
+        Some(key) => Err(ExperimentError::Config(format!(
+            "key `{key}` {why}; remove it"
+        ))),
+        None => Ok(()),
+    }
+}
+
 /// Runs one update on a parsed input.
 pub fn update(input: &UpdateInput) -> Result<UpdateOutput, ExperimentError> {
+    check_keys(input)?;
     let dist = Gaussian::try_from(input.distribution.clone())?;
     let thetas: Vec<Vec<f64>> = input.samples.iter().map(|s| s.theta.clone()).collect();
     let rewards: Vec<f64> = input.samples.iter().map(|s| s.reward).collect();
@@ -184,7 +234,7 @@ pub fn update(input: &UpdateInput) -> Result<UpdateOutput, ExperimentError> {
             }
             let cfg = EmpoweredConfig {
                 epsilon: input.epsilon,
-                beta: input.beta,
+                beta: input.beta.unwrap_or(0.0),
                 population_size: input.samples.len().max(2),
                 seed: input.seed,
                 features,
@@ -221,4 +271,52 @@ pub fn update(input: &UpdateInput) -> Result<UpdateOutput, ExperimentError> {
         ),
         report: rep,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn reps_input() -> UpdateInput {
+        serde_json::from_str(
+            r#"{"algorithm": "reps", "distribution": {"mean": [0.0], "cov": [[1.0]]},
+                "samples": [{"theta": [0.1], "reward": 1.0}, {"theta": [-0.3], "reward": 0.2},
+                            {"theta": [0.5], "reward": 0.7}]}"#,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn non_finite_rewards_are_refused_through_the_rust_api() {
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let mut input = reps_input();
+            input.samples[1].reward = bad;
+            let e = update(&input).unwrap_err().to_string();
+            assert!(e.contains("finite"), "{e}");
+        }
+    }
+
+    #[test]
+    fn empowered_only_keys_are_refused_with_reps() {
+        let mut input = reps_input();
+        input.beta = Some(1.0);
+        let e = update(&input).unwrap_err().to_string();
+        assert!(e.contains("`beta`") && e.contains("empowered"), "{e}");
+        let mut input = reps_input();
+        input.grid_points_per_dim = Some(8);
+        let e = update(&input).unwrap_err().to_string();
+        assert!(e.contains("`grid_points_per_dim`"), "{e}");
+        assert!(update(&reps_input()).is_ok());
+    }
+
+    #[test]
+    fn overflowing_numbers_get_a_hint() {
+        let text = r#"{"algorithm": "reps", "distribution": {"mean": [0.0], "cov": [[1.0]]},
+            "samples": [{"theta": [0.1], "reward": 1e400}, {"theta": [0.2], "reward": 0.0}]}"#;
+        let e = update_json(text).unwrap_err().to_string();
+        assert!(
+            e.contains("number out of range") && e.contains("finite"),
+            "{e}"
+        );
+    }
 }
