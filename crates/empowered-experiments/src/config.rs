@@ -2,7 +2,9 @@
 //! reproductions. Unknown keys are rejected with the key's name; values are checked by
 //! [`ExperimentConfig::validate`] before anything is written.
 
-use empowered::{EmpoweredConfig, FeatureConfig, Matching, QuadratureConfig};
+use empowered::{
+    CmaEsConfig, EmpoweredConfig, FeatureConfig, Matching, MoreConfig, QuadratureConfig,
+};
 use serde::{Deserialize, Serialize};
 
 use crate::ExperimentError;
@@ -190,6 +192,38 @@ impl SettingSpec {
         }
     }
 
+    /// Checks the hyper-parameters that do not depend on the task (the algorithm's own
+    /// `validate`), so that a bad value is reported before a results folder is made.
+    fn validate_algorithm(&self, experiment: &ExperimentConfig) -> Result<(), empowered::Error> {
+        match self.algorithm {
+            AlgorithmKind::Reps => Ok(()),
+            AlgorithmKind::Empowered => self.empowered_config(experiment, 0).validate(),
+            AlgorithmKind::More => {
+                let mut cfg = MoreConfig {
+                    epsilon: self.epsilon.unwrap_or(experiment.epsilon),
+                    population_size: Some(experiment.samples),
+                    ..MoreConfig::default()
+                };
+                if let Some(g) = self.gamma {
+                    cfg.gamma = g;
+                }
+                if let Some(h) = self.h0 {
+                    cfg.h0 = h;
+                }
+                if self.pool_size.is_some() {
+                    cfg.pool_size = self.pool_size;
+                }
+                cfg.validate()
+            }
+            AlgorithmKind::Cmaes => CmaEsConfig {
+                sigma0: self.sigma0.unwrap_or(1.0),
+                population_size: Some(experiment.samples),
+                seed: 0,
+            }
+            .validate(),
+        }
+    }
+
     fn validate(&self, index: usize) -> Result<(), ExperimentError> {
         let only = |key: &str, present: bool, alg: &str| -> Result<(), ExperimentError> {
             if present {
@@ -284,12 +318,20 @@ impl ExperimentConfig {
                 self.task.name, TASKS
             ));
         }
+        if self.final_samples < 2 {
+            return bad(format!(
+                "final_samples = {}: at least 2 samples of the final policy are needed",
+                self.final_samples
+            ));
+        }
         if self.settings.is_empty() {
             return bad("settings is empty: add at least one [[settings]] table".into());
         }
         let mut slugs = std::collections::HashSet::new();
         for (i, s) in self.settings.iter().enumerate() {
             s.validate(i)?;
+            s.validate_algorithm(self)
+                .map_err(|e| ExperimentError::Config(format!("settings[{i}]: {e}")))?;
             if !slugs.insert(s.slug()) {
                 return bad(format!(
                     "settings[{i}]: label {:?} is used twice",
@@ -298,5 +340,44 @@ impl ExperimentConfig {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(settings: &str) -> ExperimentConfig {
+        ExperimentConfig::from_toml(&format!(
+            "name = \"t\"\ntrials = 1\niterations = 2\nsamples = 10\n[task]\nname = \"reaching\"\n{settings}"
+        ))
+        .unwrap()
+    }
+
+    #[test]
+    fn algorithm_parameters_are_checked_before_running() {
+        let cases = [
+            ("[[settings]]\nalgorithm = \"empowered\"\nbeta = 1.0\n[settings.features]\ncount = 0", "features.count"),
+            ("[[settings]]\nalgorithm = \"empowered\"\nbeta = 1.0\n[settings.quadrature]\ngrid_points_per_dim = 1", "grid_points_per_dim"),
+            ("[[settings]]\nalgorithm = \"more\"\ngamma = 1.5", "gamma"),
+            ("[[settings]]\nalgorithm = \"more\"\nh0 = inf", "h0"),
+        ];
+        for (toml, key) in cases {
+            let e = parse(toml).validate().unwrap_err().to_string();
+            assert!(e.contains("settings[0]") && e.contains(key), "{toml}: {e}");
+        }
+        parse("[[settings]]\nalgorithm = \"more\"\n[[settings]]\nalgorithm = \"cmaes\"")
+            .validate()
+            .unwrap();
+    }
+
+    #[test]
+    fn too_few_final_samples_are_refused() {
+        let mut cfg = parse("[[settings]]\nalgorithm = \"reps\"");
+        cfg.final_samples = 1;
+        let e = cfg.validate().unwrap_err().to_string();
+        assert!(e.contains("final_samples = 1"), "{e}");
+        cfg.final_samples = 2;
+        cfg.validate().unwrap();
     }
 }
