@@ -163,7 +163,7 @@ fn is_positive_definite(a: &[Vec<f64>]) -> bool {
             let s: f64 = (0..j).map(|k| l[i][k] * l[j][k]).sum();
             if i == j {
                 let p = a[i][i] - s;
-                if !(p > 0.0) {
+                if p.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
                     return false;
                 }
                 l[i][i] = p.sqrt();

@@ -255,21 +255,21 @@ impl SettingSpec {
             )));
         }
         if let Some(e) = self.epsilon {
-            if !(e > 0.0) || !e.is_finite() {
+            if !(e > 0.0 && e.is_finite()) {
                 return Err(ExperimentError::Config(format!(
                     "settings[{index}].epsilon = {e}: must be > 0"
                 )));
             }
         }
         if let Some(b) = self.beta {
-            if !(b >= 0.0) || !b.is_finite() {
+            if !(b >= 0.0 && b.is_finite()) {
                 return Err(ExperimentError::Config(format!(
                     "settings[{index}].beta = {b}: must be ≥ 0"
                 )));
             }
         }
         if let Some(s) = self.sigma0 {
-            if !(s > 0.0) || !s.is_finite() {
+            if !(s > 0.0 && s.is_finite()) {
                 return Err(ExperimentError::Config(format!(
                     "settings[{index}].sigma0 = {s}: must be > 0"
                 )));
@@ -309,7 +309,7 @@ impl ExperimentConfig {
                 self.samples
             ));
         }
-        if !(self.epsilon > 0.0) || !self.epsilon.is_finite() {
+        if !(self.epsilon > 0.0 && self.epsilon.is_finite()) {
             return bad(format!("epsilon = {}: must be > 0", self.epsilon));
         }
         if !TASKS.contains(&self.task.name.as_str()) {
