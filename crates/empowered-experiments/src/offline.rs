@@ -167,6 +167,12 @@ fn check_keys(input: &UpdateInput) -> Result<(), ExperimentError> {
             .collect(),
             "is only used with a continuous `outcome_space` (finite outcomes use one-hot features)",
         ),
+        "empowered" if input.features.is_some() => (
+            given("feature_count", input.feature_count.is_some())
+                .into_iter()
+                .collect(),
+            "is ignored when `features` pins the centres",
+        ),
         _ => (Vec::new(), ""),
     };
     match ignored.first() {
@@ -307,6 +313,27 @@ mod tests {
         let e = update(&input).unwrap_err().to_string();
         assert!(e.contains("`grid_points_per_dim`"), "{e}");
         assert!(update(&reps_input()).is_ok());
+    }
+
+    #[test]
+    fn feature_count_is_refused_next_to_pinned_features() {
+        let mut input = reps_input();
+        input.algorithm = "empowered".into();
+        input.outcome_space = Some(BoxIn {
+            lower: vec![-1.0],
+            upper: vec![1.0],
+        });
+        for (s, o) in input.samples.iter_mut().zip([-0.5, 0.0, 0.5]) {
+            s.outcome = Some(vec![o]);
+        }
+        input.features = Some(FeaturesIn {
+            centers: vec![vec![-0.5], vec![0.5]],
+            widths: None,
+        });
+        assert!(update(&input).is_ok());
+        input.feature_count = Some(4);
+        let e = update(&input).unwrap_err().to_string();
+        assert!(e.contains("`feature_count`") && e.contains("pins"), "{e}");
     }
 
     #[test]
