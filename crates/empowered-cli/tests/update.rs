@@ -537,6 +537,46 @@ fn unknown_algorithm_and_unknown_keys_are_refused() {
 }
 
 #[test]
+fn keys_the_algorithm_would_ignore_are_refused() {
+    let empowered_only = [
+        ("beta", json!(1.0)),
+        ("outcome_space", json!({"lower": [-1.0], "upper": [1.0]})),
+        ("categories", json!(3)),
+        ("features", json!({"centers": [[0.0]]})),
+        ("feature_count", json!(5)),
+        ("grid_points_per_dim", json!(16)),
+        ("matching", json!("exact")),
+    ];
+    for (key, value) in empowered_only {
+        let input = with(reps_batch(), |v| v[key] = value);
+        assert_refused(key, &input, &[&format!("`{key}`"), "\"empowered\""]);
+    }
+    for (key, value) in [
+        ("features", json!({"centers": [[0.0]]})),
+        ("feature_count", json!(5)),
+        ("grid_points_per_dim", json!(16)),
+    ] {
+        let input = with(categories_batch(), |v| v[key] = value);
+        assert_refused(key, &input, &[&format!("`{key}`"), "continuous"]);
+    }
+    let input = with(empowered_batch(), |v| {
+        v["features"] = json!({"centers": [[0.0, 0.0]]});
+        v["feature_count"] = json!(5);
+    });
+    assert_refused(
+        "feature_count and features",
+        &input,
+        &["`feature_count`", "pins"],
+    );
+    // Outcomes are allowed with REPS (the same batch can feed both algorithms).
+    let mut input = empowered_batch();
+    input["algorithm"] = json!("reps");
+    input.as_object_mut().unwrap().remove("beta");
+    input.as_object_mut().unwrap().remove("outcome_space");
+    check_answer(&input, &update_stdin(&input.to_string()));
+}
+
+#[test]
 fn missing_outcome_for_empowered_is_refused() {
     let input = with(empowered_batch(), |v| {
         v["samples"][2].as_object_mut().unwrap().remove("outcome");
