@@ -371,3 +371,50 @@ fn the_example_file_runs_and_is_quoted_in_the_docs() {
         }
     }
 }
+
+/// Pinned centres of the wrong dimension (reaching outcomes are 2-D).
+const WRONG_CENTRES: &str = r#"
+name = "pin"
+trials = 1
+iterations = 2
+samples = 10
+[task]
+name = "reaching"
+[[settings]]
+algorithm = "empowered"
+beta = 1.0
+[settings.features]
+centers = [[0.0, 0.0, 0.0]]
+"#;
+
+#[test]
+fn task_dependent_errors_fail_cleanly() {
+    let (dir, cfg) = setup(WRONG_CENTRES);
+    let o = run(&cfg, &dir.path().join("results"), &[]);
+    let e = stderr(&o);
+    assert!(!o.status.success());
+    assert!(!e.contains("panicked"), "{e}");
+    assert!(
+        e.contains("features.centers[0] has length 3, expected 2"),
+        "{e}"
+    );
+}
+
+#[test]
+#[ignore = "known bug: run_experiment opens the results folder before the algorithms are \
+            built for the task (empowered-experiments/src/experiment.rs)"]
+fn task_dependent_errors_leave_nothing_behind() {
+    let (dir, cfg) = setup(WRONG_CENTRES);
+    let out = dir.path().join("results");
+    assert!(!run(&cfg, &out, &[]).status.success());
+    assert!(!out.exists(), "a results folder was left behind");
+}
+
+#[test]
+#[ignore = "known bug: ExperimentError::Update prints its source and also exposes it as \
+            the error source, so `{:#}` repeats it (empowered-experiments/src/lib.rs)"]
+fn update_errors_are_reported_once() {
+    let (dir, cfg) = setup(WRONG_CENTRES);
+    let e = stderr(&run(&cfg, &dir.path().join("results"), &[]));
+    assert_eq!(e.matches("has length 3").count(), 1, "{e}");
+}
