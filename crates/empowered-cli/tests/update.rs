@@ -598,3 +598,28 @@ fn malformed_documents_and_missing_files_are_refused() {
         "{stderr}"
     );
 }
+
+#[test]
+#[ignore = "known bug in main.rs: `println!` panics when stdout is closed (`empowered update \
+            x.json | head -1`); write with `writeln!` and treat BrokenPipe as a quiet exit"]
+fn a_closed_stdout_is_not_a_panic() {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_empowered"))
+        .args(["update", "-"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Close the reading end first; the binary blocks on stdin until then, so it always
+    // writes into a closed pipe.
+    drop(child.stdout.take());
+    let mut stdin = child.stdin.take().unwrap();
+    stdin
+        .write_all(reps_batch().to_string().as_bytes())
+        .unwrap();
+    drop(stdin);
+    let out = child.wait_with_output().unwrap();
+    let stderr = text(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_ne!(out.status.code(), Some(101), "{stderr}");
+}
