@@ -183,6 +183,28 @@ fn check_keys(input: &UpdateInput) -> Result<(), ExperimentError> {
     }
 }
 
+/// The answer promises numbers: serde_json would print a NaN or an infinity as `null`.
+fn check_finite_output(g: &Gaussian, rep: &UpdateReport) -> Result<(), ExperimentError> {
+    let repr = GaussianRepr::from(g.clone());
+    let fields: [(&str, Vec<f64>); 6] = [
+        ("distribution.mean", repr.mean),
+        ("distribution.cov", repr.cov.concat()),
+        ("weights", rep.weights.clone()),
+        ("eta", rep.eta.into_iter().collect()),
+        ("mu", rep.mu.clone()),
+        ("kl", vec![rep.kl]),
+    ];
+    for (name, xs) in fields {
+        if let Some(x) = xs.iter().find(|x| !x.is_finite()) {
+            return Err(ExperimentError::Config(format!(
+                "the update produced a non-finite `{name}` ({x}); this happens when the \
+                 rewards are too large to standardise (|r| above about 1e150): rescale them"
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// Runs one update on a parsed input.
 pub fn update(input: &UpdateInput) -> Result<UpdateOutput, ExperimentError> {
     check_keys(input)?;
@@ -264,6 +286,7 @@ pub fn update(input: &UpdateInput) -> Result<UpdateOutput, ExperimentError> {
         }
     };
     let (g, rep) = report;
+    check_finite_output(&g, &rep)?;
     Ok(UpdateOutput {
         distribution: GaussianRepr::from(g),
         weights: rep.weights.clone(),
