@@ -290,6 +290,97 @@ fn equal_rewards_still_give_a_valid_update() {
 }
 
 #[test]
+fn extreme_but_finite_inputs_give_valid_updates() {
+    let cases: Vec<(&str, Value)> = vec![
+        (
+            "rewards ±1e100",
+            with_value(reps_batch(), |v| {
+                v["samples"][0]["reward"] = json!(1e100);
+                v["samples"][1]["reward"] = json!(-1e100);
+            }),
+        ),
+        (
+            "identical thetas",
+            with_value(empowered_batch(), |v| {
+                for s in v["samples"].as_array_mut().unwrap() {
+                    s["theta"] = json!([0.3, -0.2]);
+                }
+            }),
+        ),
+        (
+            "identical outcomes",
+            with_value(empowered_batch(), |v| {
+                for s in v["samples"].as_array_mut().unwrap() {
+                    s["outcome"] = json!([0.5, 0.5]);
+                }
+            }),
+        ),
+        (
+            "tiny epsilon",
+            with_value(empowered_batch(), |v| v["epsilon"] = json!(1e-6)),
+        ),
+        (
+            "two samples",
+            with_value(empowered_batch(), |v| {
+                v["samples"].as_array_mut().unwrap().truncate(2)
+            }),
+        ),
+        (
+            "tiny covariance",
+            with_value(reps_batch(), |v| {
+                v["distribution"]["cov"] = json!([[1e-12, 0.0], [0.0, 1e-12]])
+            }),
+        ),
+        (
+            "huge beta",
+            with_value(empowered_batch(), |v| v["beta"] = json!(1e6)),
+        ),
+    ];
+    for (name, input) in cases {
+        let out = update_stdin(&input.to_string());
+        assert!(out.status.success(), "{name}: {}", text(&out.stderr));
+        check_answer(&input, &out);
+    }
+    // An outcome outside the box is clamped onto it, and the report says so.
+    let input = with_value(empowered_batch(), |v| {
+        v["samples"][0]["outcome"] = json!([5.0, 0.0])
+    });
+    let v = check_answer(&input, &update_stdin(&input.to_string()));
+    assert_eq!(v["report"]["clamped_outcomes"], 1);
+    assert!(v["report"]["notes"].to_string().contains("clamped"), "{v}");
+}
+
+fn huge_rewards() -> Value {
+    with_value(reps_batch(), |v| {
+        v["samples"][0]["reward"] = json!(1e300);
+        v["samples"][1]["reward"] = json!(-1e300);
+    })
+}
+
+#[test]
+fn rewards_too_large_to_standardise_are_refused_not_answered_with_null() {
+    // The reward scale overflows (the variance of ±1e300 is infinite), and the answer
+    // would carry `"eta": null`. Until `standardize` is fixed, it is refused.
+    let input = huge_rewards();
+    let out = update_stdin(&input.to_string());
+    if out.status.success() {
+        // Once the algorithm crate copes, this must be a valid update.
+        check_answer(&input, &out);
+    } else {
+        assert_refused("±1e300", &input.to_string(), &["non-finite", "rescale"]);
+    }
+}
+
+#[test]
+#[ignore = "known bug in empowered/src/reps.rs `standardize`: the variance of rewards above \
+            about 1e154 overflows and the scale falls back to 1, so the dual fails"]
+fn huge_rewards_give_a_valid_update() {
+    let input = huge_rewards();
+    let v = check_answer(&input, &update_stdin(&input.to_string()));
+    assert!(v["kl"].as_f64().unwrap() > 0.1, "uniform weights: {v}");
+}
+
+#[test]
 fn every_example_file_runs_and_is_quoted_in_the_docs() {
     let docs = std::fs::read_to_string(repo_root().join("docs/update-format.md")).unwrap();
     for name in [
@@ -332,9 +423,13 @@ fn assert_refused(name: &str, input: &str, expect: &[&str]) {
     }
 }
 
-fn with(mut v: Value, f: impl FnOnce(&mut Value)) -> String {
+fn with(v: Value, f: impl FnOnce(&mut Value)) -> String {
+    with_value(v, f).to_string()
+}
+
+fn with_value(mut v: Value, f: impl FnOnce(&mut Value)) -> Value {
     f(&mut v);
-    v.to_string()
+    v
 }
 
 #[test]
