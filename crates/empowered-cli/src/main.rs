@@ -4,7 +4,7 @@
 //! - `empowered run experiment.toml` runs an experiment described in TOML;
 //! - `empowered update batch.json` performs one offline update (JSON in, JSON out).
 
-use std::io::Read;
+use std::io::{Read, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -141,7 +141,7 @@ fn run() -> Result<()> {
                     .with_context(|| format!("cannot read {input}"))?;
             }
             let out = empowered_experiments::offline::update_json(&text)?;
-            println!("{out}");
+            writeln!(std::io::stdout().lock(), "{out}")?;
         }
         Command::Run {
             config,
@@ -205,6 +205,13 @@ fn run() -> Result<()> {
 fn main() -> ExitCode {
     match run() {
         Ok(()) => ExitCode::SUCCESS,
+        // A closed pipe (`empowered update x.json | head -1`) is the reader's choice.
+        Err(e)
+            if e.downcast_ref::<std::io::Error>()
+                .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe) =>
+        {
+            ExitCode::SUCCESS
+        }
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::FAILURE

@@ -401,8 +401,6 @@ fn task_dependent_errors_fail_cleanly() {
 }
 
 #[test]
-#[ignore = "known bug: run_experiment opens the results folder before the algorithms are \
-            built for the task (empowered-experiments/src/experiment.rs)"]
 fn task_dependent_errors_leave_nothing_behind() {
     let (dir, cfg) = setup(WRONG_CENTRES);
     let out = dir.path().join("results");
@@ -411,8 +409,6 @@ fn task_dependent_errors_leave_nothing_behind() {
 }
 
 #[test]
-#[ignore = "known bug: ExperimentError::Update prints its source and also exposes it as \
-            the error source, so `{:#}` repeats it (empowered-experiments/src/lib.rs)"]
 fn update_errors_are_reported_once() {
     let (dir, cfg) = setup(WRONG_CENTRES);
     let e = stderr(&run(&cfg, &dir.path().join("results"), &[]));

@@ -372,8 +372,6 @@ fn rewards_too_large_to_standardise_are_refused_not_answered_with_null() {
 }
 
 #[test]
-#[ignore = "known bug in empowered/src/reps.rs `standardize`: the variance of rewards above \
-            about 1e154 overflows and the scale falls back to 1, so the dual fails"]
 fn huge_rewards_give_a_valid_update() {
     let input = huge_rewards();
     let v = check_answer(&input, &update_stdin(&input.to_string()));
@@ -443,7 +441,7 @@ fn non_finite_and_non_numeric_rewards_are_refused() {
     let neg = overflow.replacen("1e400", "-1e400", 1);
     assert_refused("-1e400", &neg, &["number out of range", "finite"]);
     let nan = overflow.replacen("1e400", "NaN", 1);
-    assert_refused("NaN literal", &nan, &["not valid"]);
+    assert_refused("NaN literal", &nan, &["invalid update input"]);
     for (name, bad) in [("string", json!("1.0")), ("null", Value::Null)] {
         let input = with(reps_batch(), |v| v["samples"][2]["reward"] = bad);
         assert_refused(name, &input, &["invalid type", "expected f64"]);
@@ -681,9 +679,13 @@ fn missing_outcome_for_empowered_is_refused() {
 
 #[test]
 fn malformed_documents_and_missing_files_are_refused() {
-    assert_refused("empty", "", &["not valid", "EOF"]);
-    assert_refused("truncated", "{\"algorithm\": \"reps\"", &["not valid"]);
-    assert_refused("array", "[1, 2]", &["not valid"]);
+    assert_refused("empty", "", &["invalid update input", "EOF"]);
+    assert_refused(
+        "truncated",
+        "{\"algorithm\": \"reps\"",
+        &["invalid update input"],
+    );
+    assert_refused("array", "[1, 2]", &["invalid update input"]);
     let out = update_file(Path::new("/nonexistent/batch.json"));
     let stderr = text(&out.stderr);
     assert!(!out.status.success());
@@ -695,8 +697,6 @@ fn malformed_documents_and_missing_files_are_refused() {
 }
 
 #[test]
-#[ignore = "known bug in main.rs: `println!` panics when stdout is closed (`empowered update \
-            x.json | head -1`); write with `writeln!` and treat BrokenPipe as a quiet exit"]
 fn a_closed_stdout_is_not_a_panic() {
     let mut child = Command::new(env!("CARGO_BIN_EXE_empowered"))
         .args(["update", "-"])

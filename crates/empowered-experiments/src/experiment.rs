@@ -155,6 +155,21 @@ where
     T::Trace: DeserializeOwned + Sync,
 {
     config.validate()?;
+    // Everything that depends on the task is checked before the results folder exists.
+    for (i, setting) in config.settings.iter().enumerate() {
+        crate::runner::build_algorithm(setting, config, task, config.seed).map_err(|e| {
+            ExperimentError::Config(format!("settings[{i}] ({}): {e}", setting.label()))
+        })?;
+        if let Some(centers) = setting.features.as_ref().and_then(|f| f.centers.as_ref()) {
+            let d = task.outcome_dim();
+            if let Some(j) = centers.iter().position(|c| c.len() != d) {
+                return Err(ExperimentError::Config(format!(
+                    "settings[{i}].features.centers[{j}] has length {}, expected {d} (the task's outcome dimension)",
+                    centers[j].len()
+                )));
+            }
+        }
+    }
     let store = Store::open(out, config, options.resume)?;
     let jobs: Vec<(usize, usize)> = (0..config.settings.len())
         .flat_map(|s| (0..config.trials).map(move |t| (s, t)))

@@ -29,7 +29,7 @@ pub enum ExperimentError {
     #[error(transparent)]
     Task(#[from] empowered_tasks::TaskError),
     /// An update failed.
-    #[error("update {iteration} of {setting} trial {trial} failed: {source}")]
+    #[error("update {iteration} of {setting} trial {trial} failed: {cause}")]
     Update {
         /// Setting label.
         setting: String,
@@ -38,8 +38,11 @@ pub enum ExperimentError {
         /// Iteration.
         iteration: usize,
         /// The algorithm's error.
-        source: empowered::Error,
+        cause: empowered::Error,
     },
+    /// The input of `empowered update` is invalid.
+    #[error("invalid update input: {0}")]
+    UpdateInput(String),
     /// Reading or writing results failed.
     #[error("{0}")]
     Io(String),

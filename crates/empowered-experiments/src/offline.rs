@@ -131,7 +131,7 @@ pub fn update_json(text: &str) -> Result<String, ExperimentError> {
         } else {
             ""
         };
-        ExperimentError::Config(format!("the update input is not valid: {msg}{hint}"))
+        ExperimentError::UpdateInput(format!("{msg}{hint}"))
     })?;
     let out = update(&input)?;
     serde_json::to_string_pretty(&out).map_err(|e| ExperimentError::Io(e.to_string()))
@@ -176,7 +176,7 @@ fn check_keys(input: &UpdateInput) -> Result<(), ExperimentError> {
         _ => (Vec::new(), ""),
     };
     match ignored.first() {
-        Some(key) => Err(ExperimentError::Config(format!(
+        Some(key) => Err(ExperimentError::UpdateInput(format!(
             "key `{key}` {why}; remove it"
         ))),
         None => Ok(()),
@@ -196,7 +196,7 @@ fn check_finite_output(g: &Gaussian, rep: &UpdateReport) -> Result<(), Experimen
     ];
     for (name, xs) in fields {
         if let Some(x) = xs.iter().find(|x| !x.is_finite()) {
-            return Err(ExperimentError::Config(format!(
+            return Err(ExperimentError::UpdateInput(format!(
                 "the update produced a non-finite `{name}` ({x}); this happens when the \
                  rewards are too large to standardise (|r| above about 1e150): rescale them"
             )));
@@ -229,11 +229,11 @@ pub fn update(input: &UpdateInput) -> Result<UpdateOutput, ExperimentError> {
                     OutcomeSpace::Continuous(BoxRegion::new(b.lower.clone(), b.upper.clone())?)
                 }
                 (None, Some(c)) => OutcomeSpace::Finite { categories: c },
-                (Some(_), Some(_)) => return Err(ExperimentError::Config(
+                (Some(_), Some(_)) => return Err(ExperimentError::UpdateInput(
                     "give either `outcome_space` (continuous) or `categories` (finite), not both"
                         .into(),
                 )),
-                (None, None) => return Err(ExperimentError::Config(
+                (None, None) => return Err(ExperimentError::UpdateInput(
                     "algorithm \"empowered\" needs `outcome_space` {lower, upper} or `categories`"
                         .into(),
                 )),
@@ -244,7 +244,7 @@ pub fn update(input: &UpdateInput) -> Result<UpdateOutput, ExperimentError> {
                 .enumerate()
                 .map(|(i, s)| {
                     s.outcome.clone().ok_or_else(|| {
-                        ExperimentError::Config(format!("samples[{i}] has no `outcome`"))
+                        ExperimentError::UpdateInput(format!("samples[{i}] has no `outcome`"))
                     })
                 })
                 .collect::<Result<_, _>>()?;
@@ -280,7 +280,7 @@ pub fn update(input: &UpdateInput) -> Result<UpdateOutput, ExperimentError> {
             (up.distribution, up.report)
         }
         other => {
-            return Err(ExperimentError::Config(format!(
+            return Err(ExperimentError::UpdateInput(format!(
                 "algorithm = {other:?}: the offline update knows \"reps\" and \"empowered\""
             )))
         }

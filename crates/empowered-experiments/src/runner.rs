@@ -317,7 +317,7 @@ pub fn run_trial<T: Task>(
                 setting: label.clone(),
                 trial,
                 iteration: it,
-                source: e,
+                cause: e,
             })?;
         rec.kl = Some(report.kl);
         rec.eta = report.eta;

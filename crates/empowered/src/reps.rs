@@ -82,13 +82,22 @@ pub(crate) fn check_population(n: usize) -> Result<(), Error> {
 pub fn standardize(rewards: &[f64]) -> (Vec<f64>, f64) {
     let n = rewards.len() as f64;
     let max = rewards.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-    let mean = rewards.iter().sum::<f64>() / n;
-    let var = rewards.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / n;
-    let mut s = var.sqrt();
+    // Deviations from the maximum, pre-scaled by the largest one, so that the variance
+    // cannot overflow even for rewards near f64::MAX.
+    let dev: Vec<f64> = rewards.iter().map(|r| r - max).collect();
+    let span = dev.iter().fold(0.0f64, |a, d| a.max(d.abs()));
+    let mut s = if span > 0.0 && span.is_finite() {
+        let scaled: Vec<f64> = dev.iter().map(|d| d / span).collect();
+        let mean = scaled.iter().sum::<f64>() / n;
+        let var = scaled.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+        var.sqrt() * span
+    } else {
+        0.0
+    };
     if !(s.is_finite() && s > 1e-300) {
         s = 1.0;
     }
-    (rewards.iter().map(|r| (r - max) / s).collect(), s)
+    (dev.iter().map(|d| d / s).collect(), s)
 }
 
 /// Fits the new distribution from weights and fills the shared report fields.
