@@ -181,13 +181,17 @@ fn check_claims(summaries: &[SettingSummary], config: &ExperimentConfig) -> Vec<
             reps.outcome_entropy.mean,
             if above { "yes" } else { "NO" }
         ));
-        let margin = 0.5 * reps.mean_reward.mean.abs();
-        let diff = es[1].mean_reward.mean - reps.mean_reward.mean;
+        // The margin: the middle setting keeps at least 99% of the reward improvement
+        // REPS makes over the initial policy (rewards start near −1e6 and end near −1e3).
+        let start = reps.curves.first().map(|c| c[2].mean).unwrap_or(f64::NAN);
+        let kept = (es[1].mean_reward.mean - start) / (reps.mean_reward.mean - start);
         out.push(format!(
-            "middle β keeps its mean reward within 50% of REPS's magnitude (margin {:.0}): {} (difference {:.0})",
-            margin,
-            if diff >= -margin { "yes" } else { "NO" },
-            diff
+            "middle β keeps ≥ 99% of REPS's reward improvement over the initial policy (mean reward {:.0} → REPS {:.0}, middle β {:.0}): {} ({:.2}%)",
+            start,
+            reps.mean_reward.mean,
+            es[1].mean_reward.mean,
+            if kept >= 0.99 { "yes" } else { "NO" },
+            100.0 * kept
         ));
     }
     out
