@@ -1,6 +1,7 @@
 //! `empowered`: diversity-seeking policy search from the command line.
 //!
 //! - `empowered reproduce reaching` reproduces the thesis's section 5.1;
+//! - `empowered reproduce table-tennis` reproduces its section 5.2;
 //! - `empowered run experiment.toml` runs an experiment described in TOML;
 //! - `empowered update batch.json` performs one offline update (JSON in, JSON out).
 
@@ -12,6 +13,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
 use empowered_experiments::reproduce::{self, ReproduceOptions};
 use empowered_experiments::{run_experiment, ExperimentConfig, RunOptions, SettingSummary};
+use empowered_tasks::table_tennis::{TableTennisConfig, TableTennisTask};
 use empowered_tasks::{ReachingConfig, ReachingTask};
 
 #[derive(Parser)]
@@ -59,6 +61,9 @@ enum Command {
 enum Which {
     /// Section 5.1: planar reaching (Table 5.1, Figures 5.1–5.3).
     Reaching(ReproduceArgs),
+    /// Section 5.2: robot table tennis, landing-point and impact-speed experiments
+    /// (Table 5.2, Figures 5.4–5.9).
+    TableTennis(ReproduceArgs),
 }
 
 #[derive(Args)]
@@ -127,6 +132,23 @@ fn print_summary(summaries: &[SettingSummary]) {
     }
 }
 
+fn print_report(report: &reproduce::ReproduceReport, start: std::time::Instant) {
+    println!("{}", report.table);
+    for f in &report.figures {
+        println!("figure: {}", f.display());
+    }
+    println!(
+        "results in {} ({:.1} s{})",
+        report.out.display(),
+        start.elapsed().as_secs_f64(),
+        if report.resumed > 0 {
+            format!(", {} trials resumed", report.resumed)
+        } else {
+            String::new()
+        }
+    );
+}
+
 fn run() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
@@ -172,7 +194,18 @@ fn run() -> Result<()> {
                     let task = ReachingTask::new(tc)?;
                     run_experiment(&cfg, &task, &out, &opts)?.summaries
                 }
-                other => bail!("task {other:?} is not available in `run` yet"),
+                "table-tennis" => {
+                    let tc: TableTennisConfig = match &cfg.task.options {
+                        Some(t) => t
+                            .clone()
+                            .try_into()
+                            .context("in [task.options] for the table-tennis task")?,
+                        None => TableTennisConfig::default(),
+                    };
+                    let task = TableTennisTask::new(tc)?;
+                    run_experiment(&cfg, &task, &out, &opts)?.summaries
+                }
+                other => bail!("task {other:?} is not available in `run`"),
             };
             print_summary(&summaries);
             println!("results in {}", out.display());
@@ -182,20 +215,13 @@ fn run() -> Result<()> {
                 let opts = args.options("results/reaching")?;
                 let start = std::time::Instant::now();
                 let report = reproduce::reaching::reproduce(&opts)?;
-                println!("{}", report.table);
-                for f in &report.figures {
-                    println!("figure: {}", f.display());
-                }
-                println!(
-                    "results in {} ({:.1} s{})",
-                    report.out.display(),
-                    start.elapsed().as_secs_f64(),
-                    if report.resumed > 0 {
-                        format!(", {} trials resumed", report.resumed)
-                    } else {
-                        String::new()
-                    }
-                );
+                print_report(&report, start);
+            }
+            Which::TableTennis(args) => {
+                let opts = args.options("results/table-tennis")?;
+                let start = std::time::Instant::now();
+                let report = reproduce::table_tennis::reproduce(&opts)?;
+                print_report(&report, start);
             }
         },
     }

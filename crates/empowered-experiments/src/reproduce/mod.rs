@@ -3,6 +3,7 @@
 
 pub mod reaching;
 pub mod table;
+pub mod table_tennis;
 
 use std::path::PathBuf;
 

@@ -1,0 +1,1041 @@
+//! Section 5.2: robot table tennis. Table 5.2 and Figures 5.4–5.9.
+//!
+//! Two experiments with the thesis's settings (5 trials of 100 iterations with 50
+//! samples; REPS, Empowered Skills at three β and, unless left out, MORE and CMA-ES):
+//!
+//! 1. the outcome is the 2-D landing point of the returned ball (Table 5.2, Figures
+//!    5.5–5.7), stored in `<out>/landing-point`;
+//! 2. the outcome is the ball's impact speed (Figures 5.8 and 5.9), stored in
+//!    `<out>/impact-speed`.
+//!
+//! `<out>/table_5_2.md` holds both experiments' tables, the failure reasons of the final
+//! policies and the claim checks; the figures are written beside it.
+//!
+//! ## Choice of β
+//!
+//! β is in reward units: the update trades one nat of outcome entropy against β units of
+//! reward. Our reward is `min(1/(d + 0.05), 20)` (≈ 19.5 for the imitated stroke, ≈ 5 for
+//! the first batch, whose landings spread over decimetres). It is steeper near the
+//! target than the thesis's: a spread of 1 cm already costs about 3 units, so the
+//! thesis's 10/100/1000 would throw every ball anywhere on the table. [`BETAS`] were
+//! chosen by running 2 trials of 100 iterations (landing-point experiment, ε = 0.5)
+//! over the grid β ∈ {0.01, 0.1, 1, 2, 3, 3.5, 4, 5, 7, 10}; final landing-point
+//! entropy / average reward (means of the 2 trials):
+//!
+//! | β | 0.01 | 0.1 | 1 | 2 | 3 | 3.5 | 4 | 5 | 7 | 10 | REPS |
+//! |---|---|---|---|---|---|---|---|---|---|---|---|
+//! | entropy | −7.8 | −8.1 | −9.5 | −6.2 | −3.6 | 0.5 | 0.8 | 1.0 | 0.6 | 1.1 | −39.9 |
+//! | reward | 16.8 | 16.8 | 16.7 | 15.2 | 10.3 | 2.8 | 1.8 | 1.7 | 2.2 | 1.4 | 20.0 |
+//!
+//! We keep 1, 2 and 3, which give the thesis's picture: the entropy rises with β and
+//! every β stays far above REPS; the lower two lose a moderate share of the reward, and
+//! the largest loses about half, like the thesis's β = 1000 (10.5 of REPS's 18.1, with
+//! an entropy of −1.65 against our −3.6). Three findings of that grid:
+//!
+//! - between β = 3 and 3.5 the behaviour switches: from 3.5 on the landings spread over
+//!   the whole opponent's half (σ ≈ 0.3–0.4 m, failures by the dozen), where the reward
+//!   1/(d + 0.05) is almost flat and the entropy term wins. Only there does the mean
+//!   landing point leave the target for the middle of the half;
+//! - below β ≈ 1 the behaviour no longer depends on β: once the landings concentrate
+//!   to a few millimetres, well below the outcome quadrature's cell (1.525 m / 64 ≈
+//!   2.4 cm), exact feature matching becomes infeasible, the dual's ν runs into its
+//!   bound (solver status `BoundHit`) and the intrinsic reward μ·φ is set by that bound,
+//!   not by β. β = 0.01, 0.1 and 1 all end near reward 16.7 with a spread of a few mm;
+//! - ε = 0.2 instead of 0.5 changes little (β = 1/2/3: entropy −8.9/−5.5/−4.3, reward
+//!   16.6/14.6/12.2; REPS still collapses, to −32.9), so ε stays at 0.5 as in the
+//!   reaching reproduction.
+//!
+//! The same β serve the impact-speed experiment.
+//!
+//! ## ε, MORE and CMA-ES
+//!
+//! ε = 0.5 (the experiment layer's default, as in the reaching reproduction) for REPS and
+//! Empowered Skills. MORE runs with its own [`MORE_EPSILON`], γ = [`MORE_GAMMA`] and
+//! h₀ = [`MORE_H0`] (see their docs); CMA-ES with σ₀ = [`CMAES_SIGMA0`] in units of the
+//! task's initial standard deviations and population 50.
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+use empowered::metrics::gaussian_fit_entropy;
+use empowered_plot::{
+    ball_trajectories, learning_curves, robot_rendering, strip_or_histogram, table_top_view,
+    BallTrajectories, CurvePanel, CurveSeries, Disc, Distributions, LandingPanel, LearningCurves,
+    RobotFrame, RobotScene, TableGeometry, TableTopView, TrajectoryPanel, ValueGroup,
+};
+use empowered_tasks::table_tennis::{
+    OutcomeKind, TableTennisConfig, TableTennisTask, TableTennisTrace,
+};
+use empowered_tasks::Task;
+
+use super::table::ThesisRow;
+use super::{ReproduceOptions, ReproduceReport};
+use crate::config::{AlgorithmKind, ExperimentConfig, SettingSpec, TaskSpec};
+use crate::experiment::{run_experiment, ExperimentResults, RunOptions, SettingSummary, Stat};
+use crate::store::write_atomic;
+use crate::ExperimentError;
+
+/// The β values of our three Empowered Skills settings, standing in for the thesis's
+/// 10 / 100 / 1000 (see the module docs for how they were chosen).
+pub const BETAS: [f64; 3] = [1.0, 2.0, 3.0];
+
+/// MORE's KL bound for this task: MORE's own default (the MORE paper's 0.05), set
+/// explicitly because the experiment layer's default ε = 0.5 would apply otherwise. In
+/// the grid runs (2 trials × 100 iterations) ε = 0.05 ended at reward 19.6 with the
+/// entropy bound still active; ε = 0.2 and 0.5 with h₀ = −200 collapsed like REPS
+/// (reward 20.0, landing-point entropy −25).
+pub const MORE_EPSILON: f64 = 0.05;
+
+/// MORE's entropy rate γ (MORE's default, as in the public MORE code).
+pub const MORE_GAMMA: f64 = 0.99;
+
+/// MORE's entropy floor h₀ in nats (MORE's default). From our initial policy's entropy
+/// of about −35 nats the bound γ·(H − h₀) + h₀ falls to about −60 nats in 100
+/// iterations, so MORE keeps more policy entropy than REPS, as in the thesis's reaching
+/// experiment.
+pub const MORE_H0: f64 = -75.0;
+
+/// CMA-ES's initial step size, in units of the task's initial standard deviations.
+pub const CMAES_SIGMA0: f64 = 1.0;
+
+/// The thesis's Table 5.2 (landing-point experiment): (policy entropy, outcome entropy,
+/// average reward), each (mean, std) over five trials.
+pub fn thesis_table() -> Vec<(&'static str, [(f64, f64); 3])> {
+    vec![
+        (
+            "β=10",
+            [(-217.805, 1.463), (-3.705, 0.891), (17.694, 0.190)],
+        ),
+        (
+            "β=100",
+            [(-216.498, 2.951), (-2.898, 0.616), (17.412, 0.503)],
+        ),
+        (
+            "β=1000",
+            [(-214.432, 2.184), (-1.654, 0.830), (10.536, 5.394)],
+        ),
+        (
+            "REPS",
+            [(-216.863, 1.591), (-8.119, 1.765), (18.124, 0.017)],
+        ),
+    ]
+}
+
+/// The two experiments of section 5.2.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Experiment {
+    /// Experiment 1: the outcome is the landing point (Table 5.2, Figures 5.5–5.7).
+    LandingPoint,
+    /// Experiment 2: the outcome is the impact speed (Figures 5.8, 5.9).
+    ImpactSpeed,
+}
+
+impl Experiment {
+    /// Both experiments, in the thesis's order.
+    pub const ALL: [Experiment; 2] = [Experiment::LandingPoint, Experiment::ImpactSpeed];
+
+    /// The subfolder of the results folder that holds this experiment's trials.
+    pub fn folder(self) -> &'static str {
+        match self {
+            Experiment::LandingPoint => "landing-point",
+            Experiment::ImpactSpeed => "impact-speed",
+        }
+    }
+
+    /// The task's outcome.
+    pub fn outcome(self) -> OutcomeKind {
+        match self {
+            Experiment::LandingPoint => OutcomeKind::LandingPoint,
+            Experiment::ImpactSpeed => OutcomeKind::ImpactSpeed,
+        }
+    }
+
+    fn title(self) -> &'static str {
+        match self {
+            Experiment::LandingPoint => "experiment 1, outcome = landing point",
+            Experiment::ImpactSpeed => "experiment 2, outcome = impact speed",
+        }
+    }
+}
+
+/// The thesis's row for one of our settings: Empowered Skills settings are matched by
+/// position (ours β₁, β₂, β₃ ↔ the thesis's 10, 100, 1000), REPS by name. MORE and CMA-ES
+/// are not in Table 5.2.
+fn thesis_row_for(setting: &SettingSpec, config: &ExperimentConfig) -> ThesisRow {
+    let key = match setting.algorithm {
+        AlgorithmKind::Reps => "REPS",
+        AlgorithmKind::More | AlgorithmKind::Cmaes => return None,
+        AlgorithmKind::Empowered => {
+            let position = config
+                .settings
+                .iter()
+                .filter(|s| s.algorithm == AlgorithmKind::Empowered)
+                .position(|s| s == setting)?;
+            *["β=10", "β=100", "β=1000"].get(position)?
+        }
+    };
+    thesis_table()
+        .into_iter()
+        .find(|(l, _)| *l == key)
+        .map(|(_, r)| r)
+}
+
+/// The configuration of one experiment of section 5.2 with the thesis's settings: 5
+/// trials of 100 iterations with 50 samples; REPS, Empowered Skills at [`BETAS`], and
+/// MORE and CMA-ES unless `opts.skip_baselines`.
+pub fn experiment_config(opts: &ReproduceOptions, experiment: Experiment) -> ExperimentConfig {
+    let mut settings = vec![SettingSpec::new(AlgorithmKind::Reps)];
+    settings.extend(BETAS.iter().map(|b| SettingSpec::empowered(*b)));
+    if !opts.skip_baselines {
+        settings.push(SettingSpec {
+            epsilon: Some(MORE_EPSILON),
+            gamma: Some(MORE_GAMMA),
+            h0: Some(MORE_H0),
+            ..SettingSpec::new(AlgorithmKind::More)
+        });
+        settings.push(SettingSpec {
+            sigma0: Some(CMAES_SIGMA0),
+            ..SettingSpec::new(AlgorithmKind::Cmaes)
+        });
+    }
+    let options = match experiment {
+        Experiment::LandingPoint => None,
+        Experiment::ImpactSpeed => {
+            let mut t = toml::Table::new();
+            t.insert("outcome".into(), toml::Value::String("impact_speed".into()));
+            Some(t)
+        }
+    };
+    ExperimentConfig {
+        name: format!("table-tennis-{}", experiment.folder()),
+        seed: opts.seed,
+        trials: opts.trials.unwrap_or(5),
+        iterations: opts.iterations.unwrap_or(100),
+        samples: 50,
+        epsilon: 0.5,
+        task: TaskSpec {
+            name: "table-tennis".into(),
+            options,
+        },
+        settings,
+        final_samples: 50,
+    }
+}
+
+/// The task an experiment configuration describes; fails if it is not a table-tennis
+/// configuration with the experiment's outcome.
+pub fn task_for(
+    config: &ExperimentConfig,
+    experiment: Experiment,
+) -> Result<TableTennisTask, ExperimentError> {
+    if config.task.name != "table-tennis" {
+        return Err(ExperimentError::Config(format!(
+            "task.name = {:?}: the table-tennis reproduction needs \"table-tennis\"",
+            config.task.name
+        )));
+    }
+    let task_config: TableTennisConfig = match &config.task.options {
+        Some(t) => t.clone().try_into().map_err(|e| {
+            ExperimentError::Config(format!("[task.options] for the table-tennis task: {e}"))
+        })?,
+        None => TableTennisConfig::default(),
+    };
+    if task_config.outcome != experiment.outcome() {
+        return Err(ExperimentError::Config(format!(
+            "{}: task.options.outcome is {:?}, but this experiment needs {:?}",
+            config.name,
+            task_config.outcome,
+            experiment.outcome()
+        )));
+    }
+    Ok(TableTennisTask::new(task_config)?)
+}
+
+/// Runs both experiments of section 5.2 with the thesis's settings and writes
+/// `table_5_2.md` and Figures 5.4–5.9 (PNG and SVG) into `opts.out`.
+pub fn reproduce(opts: &ReproduceOptions) -> Result<ReproduceReport, ExperimentError> {
+    let landing = experiment_config(opts, Experiment::LandingPoint);
+    let speed = experiment_config(opts, Experiment::ImpactSpeed);
+    reproduce_with(&landing, &speed, opts)
+}
+
+/// [`reproduce`] with explicit configurations of the two experiments (e.g. fewer samples
+/// for a quick check). Each must describe the table-tennis task with its experiment's
+/// outcome; `opts.trials`, `opts.iterations`, `opts.seed` and `opts.skip_baselines` are
+/// ignored here (they shape [`experiment_config`]).
+pub fn reproduce_with(
+    landing: &ExperimentConfig,
+    speed: &ExperimentConfig,
+    opts: &ReproduceOptions,
+) -> Result<ReproduceReport, ExperimentError> {
+    landing.validate()?;
+    speed.validate()?;
+    let landing_task = task_for(landing, Experiment::LandingPoint)?;
+    let speed_task = task_for(speed, Experiment::ImpactSpeed)?;
+    std::fs::create_dir_all(&opts.out).map_err(|e| {
+        ExperimentError::Io(format!(
+            "cannot create the results folder {}: {e}",
+            opts.out.display()
+        ))
+    })?;
+    let run_options = RunOptions {
+        resume: opts.resume,
+        progress: opts.progress,
+    };
+    let landing_results = run_experiment(
+        landing,
+        &landing_task,
+        &opts.out.join(Experiment::LandingPoint.folder()),
+        &run_options,
+    )?;
+    let speed_results = run_experiment(
+        speed,
+        &speed_task,
+        &opts.out.join(Experiment::ImpactSpeed.folder()),
+        &run_options,
+    )?;
+    let target = landing_task.config().player.target;
+    let table_geometry = geometry(landing_task.config());
+    let exp1 = Details::of(&landing_results, &table_geometry, target);
+    let exp2 = Details::of(&speed_results, &table_geometry, target);
+    let checks = check_claims(&landing_results, &exp1, &speed_results, &exp2);
+    let table = tables(&landing_results, &exp1, &speed_results, &exp2, &checks);
+    write_atomic(&opts.out.join("table_5_2.md"), table.as_bytes())?;
+    let mut figures = Vec::new();
+    figures.push(robot_figure(&landing_results, &landing_task, &opts.out)?);
+    figures.extend(landing_figures(
+        &landing_results,
+        &table_geometry,
+        target,
+        &opts.out,
+    )?);
+    figures.extend(speed_figures(
+        &speed_results,
+        &table_geometry,
+        target,
+        &opts.out,
+    )?);
+    Ok(ReproduceReport {
+        out: opts.out.clone(),
+        table,
+        figures,
+        resumed: landing_results.resumed + speed_results.resumed,
+        checks,
+    })
+}
+
+/// The table as the figures draw it, from the task's physics.
+fn geometry(config: &TableTennisConfig) -> TableGeometry {
+    let p = &config.physics;
+    TableGeometry {
+        length: p.table_length,
+        width: p.table_width,
+        centre: [0.0, 0.0, 0.0],
+        net_height: p.net_height,
+        net_overhang: p.net_overhang,
+    }
+}
+
+/// Landing and speed statistics of one setting's final policies, each a [`Stat`] over
+/// trials of a per-trial value computed from the final policy's samples.
+#[derive(Debug, Clone)]
+struct SettingDetails {
+    /// Mean landing point (x, y) of the samples that landed.
+    mean_x: Stat,
+    mean_y: Stat,
+    /// Standard deviation of the landing points in x and y.
+    sd_x: Stat,
+    sd_y: Stat,
+    /// Distance of the mean landing point from the nearest edge of the opponent's half
+    /// (its side lines and end line).
+    edge_distance: Stat,
+    /// Distance of the mean landing point from the target.
+    target_distance: Stat,
+    /// Gaussian-fit entropy of the 2-D landing points (nats).
+    landing_entropy: Stat,
+    /// Mean and standard deviation of the impact speed.
+    speed_mean: Stat,
+    speed_sd: Stat,
+    /// Share of the final samples that landed on the opponent's half without failure.
+    good_share: Stat,
+}
+
+/// Per experiment: one [`SettingDetails`] per setting.
+#[derive(Debug, Clone)]
+struct Details {
+    settings: Vec<SettingDetails>,
+}
+
+fn mean_sd(xs: &[f64]) -> (f64, f64) {
+    if xs.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let n = xs.len() as f64;
+    let m = xs.iter().sum::<f64>() / n;
+    let v = xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n;
+    (m, v.sqrt())
+}
+
+impl Details {
+    fn of(
+        results: &ExperimentResults<TableTennisTrace>,
+        table: &TableGeometry,
+        target: [f64; 2],
+    ) -> Details {
+        let (hx, hy) = (0.5 * table.width, 0.5 * table.length);
+        let settings = results
+            .trials
+            .iter()
+            .map(|trials| {
+                let mut cols: [Vec<f64>; 10] = Default::default();
+                for t in trials {
+                    let points: Vec<[f64; 2]> = t
+                        .final_samples
+                        .iter()
+                        .filter_map(|f| f.trace.landing_point)
+                        .collect();
+                    let speeds: Vec<f64> = t
+                        .final_samples
+                        .iter()
+                        .filter_map(|f| f.trace.landing_speed)
+                        .collect();
+                    let xs: Vec<f64> = points.iter().map(|p| p[0]).collect();
+                    let ys: Vec<f64> = points.iter().map(|p| p[1]).collect();
+                    let (mx, sx) = mean_sd(&xs);
+                    let (my, sy) = mean_sd(&ys);
+                    let edge = (hx - mx.abs()).min(hy - my);
+                    let to_target = (mx - target[0]).hypot(my - target[1]);
+                    let entropy = if points.len() >= 3 {
+                        gaussian_fit_entropy(&points.iter().map(|p| p.to_vec()).collect::<Vec<_>>())
+                    } else {
+                        f64::NAN
+                    };
+                    let (sm, ss) = mean_sd(&speeds);
+                    let good = t
+                        .final_samples
+                        .iter()
+                        .filter(|f| f.failure.is_none())
+                        .count() as f64
+                        / t.final_samples.len().max(1) as f64;
+                    for (c, v) in cols
+                        .iter_mut()
+                        .zip([mx, my, sx, sy, edge, to_target, entropy, sm, ss, good])
+                    {
+                        c.push(v);
+                    }
+                }
+                let s = |i: usize| Stat::of(&cols[i]);
+                SettingDetails {
+                    mean_x: s(0),
+                    mean_y: s(1),
+                    sd_x: s(2),
+                    sd_y: s(3),
+                    edge_distance: s(4),
+                    target_distance: s(5),
+                    landing_entropy: s(6),
+                    speed_mean: s(7),
+                    speed_sd: s(8),
+                    good_share: s(9),
+                }
+            })
+            .collect();
+        Details { settings }
+    }
+}
+
+/// The comparison table with the thesis's precision (three decimals throughout; the
+/// shared [`super::table::comparison_table`] rounds rewards to one decimal, too coarse for
+/// rewards between 10 and 20).
+fn comparison_table(
+    title: &str,
+    summaries: &[SettingSummary],
+    thesis: &[(String, ThesisRow)],
+    notes: &[String],
+) -> String {
+    let th = |v: Option<(f64, f64)>| match v {
+        Some((m, s)) => format!("{m:.3} ± {s:.3}"),
+        None => "–".into(),
+    };
+    let mut out = format!("# {title}\n\n");
+    out.push_str("Final policy, mean ± std over trials. Ours are measured on the final policy's samples; the thesis's numbers are from its Table 5.2.\n\n");
+    out.push_str("| setting | policy entropy | (thesis) | outcome entropy, Gaussian fit | (thesis) | outcome entropy, k-NN | average reward | (thesis) |\n");
+    out.push_str("|---|---|---|---|---|---|---|---|\n");
+    for s in summaries {
+        let row = thesis
+            .iter()
+            .find(|(l, _)| *l == s.label)
+            .and_then(|(_, r)| *r);
+        out.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            s.label,
+            fmt(&s.policy_entropy, 3),
+            th(row.map(|r| r[0])),
+            fmt(&s.outcome_entropy, 3),
+            th(row.map(|r| r[1])),
+            fmt(&s.outcome_entropy_knn, 3),
+            fmt(&s.mean_reward, 3),
+            th(row.map(|r| r[2])),
+        ));
+    }
+    out.push('\n');
+    for n in notes {
+        out.push_str(&format!("- {n}\n"));
+    }
+    out
+}
+
+fn fmt(s: &Stat, digits: usize) -> String {
+    if !s.mean.is_finite() {
+        return "–".into();
+    }
+    format!("{:.*} ± {:.*}", digits, s.mean, digits, s.std)
+}
+
+/// Indices of the Empowered Skills settings, in their order in the configuration.
+fn empowered_indices(config: &ExperimentConfig) -> Vec<usize> {
+    config
+        .settings
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.algorithm == AlgorithmKind::Empowered)
+        .map(|(i, _)| i)
+        .collect()
+}
+
+fn reps_index(config: &ExperimentConfig) -> Option<usize> {
+    config
+        .settings
+        .iter()
+        .position(|s| s.algorithm == AlgorithmKind::Reps)
+}
+
+fn describe_settings(config: &ExperimentConfig) -> String {
+    config
+        .settings
+        .iter()
+        .map(|s| match s.algorithm {
+            AlgorithmKind::Reps => format!("REPS ε = {}", s.epsilon.unwrap_or(config.epsilon)),
+            AlgorithmKind::Empowered => {
+                format!("{} ε = {}", s.label(), s.epsilon.unwrap_or(config.epsilon))
+            }
+            AlgorithmKind::More => format!(
+                "MORE ε = {}, γ = {}, h₀ = {}",
+                s.epsilon.unwrap_or(config.epsilon),
+                s.gamma.unwrap_or(empowered::MoreConfig::default().gamma),
+                s.h0.unwrap_or(empowered::MoreConfig::default().h0)
+            ),
+            AlgorithmKind::Cmaes => format!(
+                "CMA-ES σ₀ = {} (× initial std), population {}",
+                s.sigma0.unwrap_or(1.0),
+                config.samples
+            ),
+        })
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+/// The Markdown report: Table 5.2 beside ours, the speed experiment, landing details and
+/// failure reasons of both, and the claim checks.
+fn tables(
+    landing: &ExperimentResults<TableTennisTrace>,
+    exp1: &Details,
+    speed: &ExperimentResults<TableTennisTrace>,
+    exp2: &Details,
+    checks: &[String],
+) -> String {
+    let c1 = &landing.config;
+    let thesis: Vec<(String, ThesisRow)> = c1
+        .settings
+        .iter()
+        .map(|s| (s.label(), thesis_row_for(s, c1)))
+        .collect();
+    let betas: Vec<String> = empowered_indices(c1)
+        .iter()
+        .map(|&i| format!("{}", c1.settings[i].beta.unwrap_or(0.0)))
+        .collect();
+    let notes = vec![
+        format!(
+            "β: ours {} stand in for the thesis's 10 / 100 / 1000 (rows matched by position). Our reward min(1/(d + 0.05), 20) is steeper near the target than the thesis's, so the thesis's β would spread every ball over the whole table; ours were chosen from a grid of β ∈ {{0.01, 0.1, 1, 2, 3, 3.5, 4, 5, 7, 10}} (2 trials of 100 iterations each) to span the same range of behaviour: from β = 3.5 on the landings jump to the whole opponent's half (reward ≈ 2), and below β ≈ 1 the result no longer depends on β (the feature matching hits its bound once landings concentrate below the quadrature's 2.4 cm cell). See the module docs of `reproduce::table_tennis`.",
+            betas.join(" / ")
+        ),
+        format!(
+            "{} trials of {} iterations with {} samples per setting; settings: {}.",
+            c1.trials,
+            c1.iterations,
+            c1.samples,
+            describe_settings(c1)
+        ),
+        "Policy entropy is ½·ln det(2πe·Σ) of the final 18-D search distribution (9 DMP goals, 9 goal velocities; the thesis's absolute values depend on its parameter scales). Outcome entropy is the entropy of a Gaussian fitted to the final policy's 50 landing points; k-NN is the Kozachenko–Leonenko estimate (k = 3) of the same points. Rollouts without a landing count with their clamped exit point.".into(),
+    ];
+    let mut out = comparison_table(
+        &format!(
+            "Table 5.2: robot table tennis, {}",
+            Experiment::LandingPoint.title()
+        ),
+        &landing.summaries,
+        &thesis,
+        &notes,
+    );
+    out.push('\n');
+    out.push_str(&details_table(
+        "Landing points of the final policies (experiment 1)",
+        &landing.summaries,
+        exp1,
+    ));
+    out.push('\n');
+    out.push_str(&failure_table(
+        "Failure reasons of the final policies (experiment 1)",
+        landing,
+    ));
+    out.push_str(&format!(
+        "\n# Robot table tennis, {} (no thesis numbers)\n\n",
+        Experiment::ImpactSpeed.title()
+    ));
+    out.push_str("Final policy, mean ± std over trials. Outcome entropy is that of a Gaussian fitted to the 50 impact speeds (1-D); the landing-point entropy is that of the same samples' landing points, for comparison with experiment 1.\n\n");
+    out.push_str("| setting | policy entropy | speed entropy, Gaussian fit | speed entropy, k-NN | average reward | impact speed [m/s] | speed std [m/s] | landing-point entropy (exp. 2) | landing-point entropy (exp. 1) |\n");
+    out.push_str("|---|---|---|---|---|---|---|---|---|\n");
+    for (i, s) in speed.summaries.iter().enumerate() {
+        let d = &exp2.settings[i];
+        let in_exp1 = landing
+            .summaries
+            .iter()
+            .position(|l| l.label == s.label)
+            .map(|j| fmt(&exp1.settings[j].landing_entropy, 3))
+            .unwrap_or_else(|| "–".into());
+        out.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            s.label,
+            fmt(&s.policy_entropy, 2),
+            fmt(&s.outcome_entropy, 3),
+            fmt(&s.outcome_entropy_knn, 3),
+            fmt(&s.mean_reward, 2),
+            fmt(&d.speed_mean, 3),
+            fmt(&d.speed_sd, 3),
+            fmt(&d.landing_entropy, 3),
+            in_exp1,
+        ));
+    }
+    out.push('\n');
+    out.push_str(&details_table(
+        "Landing points of the final policies (experiment 2)",
+        &speed.summaries,
+        exp2,
+    ));
+    out.push('\n');
+    out.push_str(&failure_table(
+        "Failure reasons of the final policies (experiment 2)",
+        speed,
+    ));
+    out.push_str("\n# Claim checks\n\n");
+    for c in checks {
+        out.push_str(&format!("- {c}\n"));
+    }
+    out
+}
+
+fn details_table(title: &str, summaries: &[SettingSummary], d: &Details) -> String {
+    let mut out = format!("## {title}\n\nPer trial from the final policy's landed samples, then mean ± std over trials; distances in metres. \"Edge\" is the distance of the mean landing point from the nearest side or end line of the opponent's half; the target sits 0.22 m from the end line.\n\n");
+    out.push_str("| setting | mean x | mean y | sd x | sd y | mean to edge | mean to target | landing-point entropy | clean returns |\n");
+    out.push_str("|---|---|---|---|---|---|---|---|---|\n");
+    for (s, d) in summaries.iter().zip(&d.settings) {
+        out.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            s.label,
+            fmt(&d.mean_x, 3),
+            fmt(&d.mean_y, 3),
+            fmt(&d.sd_x, 4),
+            fmt(&d.sd_y, 4),
+            fmt(&d.edge_distance, 3),
+            fmt(&d.target_distance, 3),
+            fmt(&d.landing_entropy, 3),
+            if d.good_share.mean.is_finite() {
+                format!("{:.0} %", 100.0 * d.good_share.mean)
+            } else {
+                "–".into()
+            },
+        ));
+    }
+    out
+}
+
+fn failure_table(title: &str, results: &ExperimentResults<TableTennisTrace>) -> String {
+    let reasons: BTreeSet<&String> = results
+        .summaries
+        .iter()
+        .flat_map(|s| s.final_failures.keys())
+        .collect();
+    let rollouts = results.config.trials * results.config.final_samples.max(2);
+    let mut out = format!(
+        "## {title}\n\nFailed rollouts among the {rollouts} samples of the final policies ({} trials × {}), by reason (see `empowered_tasks::table_tennis::task`). `net` and `off_table` still earn the landing reward.\n\n",
+        results.config.trials,
+        results.config.final_samples.max(2)
+    );
+    if reasons.is_empty() {
+        out.push_str("No rollout of any final policy failed.\n");
+        return out;
+    }
+    out.push_str("| setting |");
+    for r in &reasons {
+        out.push_str(&format!(" {r} |"));
+    }
+    out.push_str(" total |\n|---|");
+    for _ in &reasons {
+        out.push_str("---|");
+    }
+    out.push_str("---|\n");
+    for s in &results.summaries {
+        out.push_str(&format!("| {} |", s.label));
+        for r in &reasons {
+            out.push_str(&format!(
+                " {} |",
+                s.final_failures.get(*r).copied().unwrap_or(0)
+            ));
+        }
+        out.push_str(&format!(
+            " {} |\n",
+            s.final_failures.values().sum::<usize>()
+        ));
+    }
+    out
+}
+
+fn yes(b: bool) -> &'static str {
+    if b {
+        "yes"
+    } else {
+        "NO"
+    }
+}
+
+fn list(xs: &[f64], digits: usize) -> String {
+    xs.iter()
+        .map(|x| format!("{x:.digits$}"))
+        .collect::<Vec<_>>()
+        .join(" → ")
+}
+
+/// How far above REPS (nats) every β's landing-point entropy must be to count as "far".
+pub const FAR_ABOVE_REPS: f64 = 2.0;
+
+/// The reward margin for the lower two β, as a share of REPS's mean reward.
+pub const REWARD_MARGIN: f64 = 0.15;
+
+fn check_claims(
+    landing: &ExperimentResults<TableTennisTrace>,
+    exp1: &Details,
+    speed: &ExperimentResults<TableTennisTrace>,
+    exp2: &Details,
+) -> Vec<String> {
+    let mut out = Vec::new();
+    let c1 = &landing.config;
+    let es = empowered_indices(c1);
+    let Some(reps) = reps_index(c1) else {
+        out.push("no REPS setting: the claims compare against REPS and were not checked".into());
+        return out;
+    };
+    if es.len() < 2 {
+        out.push("fewer than two Empowered Skills settings: the claims were not checked".into());
+        return out;
+    }
+    let s1 = &landing.summaries;
+    let h: Vec<f64> = es.iter().map(|&i| s1[i].outcome_entropy.mean).collect();
+    let h_reps = s1[reps].outcome_entropy.mean;
+    let rising = h.windows(2).all(|w| w[1] > w[0]);
+    let far = h.iter().all(|x| *x >= h_reps + FAR_ABOVE_REPS);
+    out.push(format!(
+        "exp. 1: landing-point entropy rises with β: {} ({}); every β at least {FAR_ABOVE_REPS} nats above REPS ({h_reps:.2}): {}",
+        yes(rising),
+        list(&h, 2),
+        yes(far)
+    ));
+    let r_reps = s1[reps].mean_reward.mean;
+    let margin = REWARD_MARGIN * r_reps.abs();
+    let lower: Vec<f64> = es.iter().take(2).map(|&i| s1[i].mean_reward.mean).collect();
+    let within = lower.iter().all(|r| *r >= r_reps - margin);
+    out.push(format!(
+        "exp. 1: reward of the lower two β within {:.0} % of REPS's ({r_reps:.2}, margin {margin:.2}): {} ({}); the thesis lost 2.4 % and 3.9 %",
+        100.0 * REWARD_MARGIN,
+        yes(within),
+        lower
+            .iter()
+            .map(|r| format!("{r:.2}, {:+.1} %", 100.0 * (r / r_reps - 1.0)))
+            .collect::<Vec<_>>()
+            .join("; ")
+    ));
+    let last = *es.last().unwrap_or(&reps);
+    out.push(format!(
+        "exp. 1: the largest β pays for its spread: reward {:.2} ({:+.1} % of REPS's; the thesis's β = 1000: −41.9 %)",
+        s1[last].mean_reward.mean,
+        100.0 * (s1[last].mean_reward.mean / r_reps - 1.0)
+    ));
+    let edge: Vec<f64> = es
+        .iter()
+        .map(|&i| exp1.settings[i].edge_distance.mean)
+        .collect();
+    let e_reps = exp1.settings[reps].edge_distance.mean;
+    let away = edge.windows(2).all(|w| w[1] > w[0]) && edge[0] > e_reps;
+    out.push(format!(
+        "exp. 1: the mean landing point moves away from the table's edge with β: {} (distance to the nearest edge: REPS {e_reps:.3} m; β: {} m)",
+        yes(away),
+        list(&edge, 3)
+    ));
+    // Experiment 2.
+    let c2 = &speed.config;
+    let es2 = empowered_indices(c2);
+    let (Some(reps2), true) = (reps_index(c2), es2.len() >= 2) else {
+        out.push(
+            "exp. 2: needs REPS and at least two Empowered Skills settings; not checked".into(),
+        );
+        return out;
+    };
+    let sd: Vec<f64> = es2
+        .iter()
+        .map(|&i| exp2.settings[i].speed_sd.mean)
+        .collect();
+    let sd_reps = exp2.settings[reps2].speed_sd.mean;
+    let spread = sd.windows(2).all(|w| w[1] > w[0]) && sd[0] > sd_reps;
+    out.push(format!(
+        "exp. 2: impact speeds spread with β: {} (std of the speed: REPS {sd_reps:.4} m/s; β: {} m/s)",
+        yes(spread),
+        list(&sd, 4)
+    ));
+    let pairs: Vec<(String, f64, f64)> = es2
+        .iter()
+        .filter_map(|&i| {
+            let label = &speed.summaries[i].label;
+            let j = landing.summaries.iter().position(|l| &l.label == label)?;
+            Some((
+                label.clone(),
+                exp2.settings[i].landing_entropy.mean,
+                exp1.settings[j].landing_entropy.mean,
+            ))
+        })
+        .collect();
+    let less = !pairs.is_empty() && pairs.iter().all(|(_, a, b)| *a <= *b - 1.0);
+    out.push(format!(
+        "exp. 2: landing points spread much less (landing-point entropy at least 1 nat lower) than in exp. 1 at the same β: {} ({})",
+        yes(less),
+        pairs
+            .iter()
+            .map(|(l, a, b)| format!("{l}: {a:.2} vs {b:.2}"))
+            .collect::<Vec<_>>()
+            .join("; ")
+    ));
+    out
+}
+
+fn plot_error(e: empowered_plot::PlotError) -> ExperimentError {
+    ExperimentError::Io(format!("figure: {e}"))
+}
+
+/// Figure 5.4: the stroke of the learned policy's mean (the middle β, trial 1) at a few
+/// instants before, at and after the hit, with the racket disc, the ball and its path.
+fn robot_figure(
+    results: &ExperimentResults<TableTennisTrace>,
+    task: &TableTennisTask,
+    out: &Path,
+) -> Result<PathBuf, ExperimentError> {
+    let es = empowered_indices(&results.config);
+    let s = es
+        .get(es.len() / 2)
+        .copied()
+        .or_else(|| reps_index(&results.config))
+        .unwrap_or(0);
+    let trial = &results.trials[s][0];
+    let theta: Vec<f64> = trial.final_distribution.mean().iter().copied().collect();
+    let (_, trace) = task.rollout_with_trace(&theta, 0)?;
+    let trajectory = task.joint_trajectory(&theta)?;
+    let dt = trajectory.dt;
+    let hit_step = trace
+        .hit_time
+        .map(|t| (t / dt).round() as usize)
+        .unwrap_or(task.plan().hit_step);
+    let every = task.config().trace_every.max(1);
+    let robot = task.robot();
+    let radius = task.config().physics.racket_radius;
+    let follow = (0.12 / dt).round() as usize;
+    let steps = [
+        0,
+        hit_step * 2 / 5,
+        hit_step * 7 / 10,
+        hit_step * 17 / 20,
+        hit_step,
+        hit_step + follow,
+    ];
+    let frames = steps
+        .iter()
+        .map(|&k| {
+            let k = k.min(trajectory.q.len().saturating_sub(1));
+            let (q, _) = trajectory.at(k);
+            let pose = robot.racket_pose(&q);
+            let label = if k == hit_step {
+                format!("t = {:.2} s (hit)", k as f64 * dt)
+            } else {
+                format!("t = {:.2} s", k as f64 * dt)
+            };
+            RobotFrame {
+                label,
+                joints: robot.link_positions(&q),
+                racket: Some(Disc {
+                    centre: [pose.centre.x, pose.centre.y, pose.centre.z],
+                    normal: [pose.normal.x, pose.normal.y, pose.normal.z],
+                    radius,
+                }),
+                ball: trace.ball_path.get(k / every).copied(),
+                color: None,
+            }
+        })
+        .collect();
+    let mut scene = RobotScene::new(frames, trace.ball_path.clone()).with_title(format!(
+        "Figure 5.4: a stroke of the learned policy's mean ({}, trial 1)",
+        results.summaries[s].label
+    ));
+    scene.table = Some(geometry(task.config()));
+    Ok(robot_rendering(&scene, out.join("fig5_4_robot"))
+        .map_err(plot_error)?
+        .png)
+}
+
+fn curves(
+    results: &ExperimentResults<TableTennisTrace>,
+    title: &str,
+    outcome_label: &str,
+    stem: PathBuf,
+) -> Result<PathBuf, ExperimentError> {
+    let series = |k: usize| -> Vec<CurveSeries> {
+        results
+            .summaries
+            .iter()
+            .map(|s| {
+                let mean = s.curves.iter().map(|c| c[k].mean).collect();
+                let std = s.curves.iter().map(|c| c[k].std).collect();
+                CurveSeries::new(s.label.clone(), mean).with_std(std)
+            })
+            .collect()
+    };
+    let fig = LearningCurves::new(vec![
+        CurvePanel::new(outcome_label, "entropy [nats]", series(1)),
+        CurvePanel::new("Policy entropy", "entropy [nats]", series(0)),
+        CurvePanel::new("Average reward", "reward", series(2)),
+    ])
+    .with_title(title);
+    Ok(learning_curves(&fig, stem).map_err(plot_error)?.png)
+}
+
+/// Figures 5.5–5.7 of experiment 1 (trial 1 of every setting for 5.6 and 5.7).
+fn landing_figures(
+    results: &ExperimentResults<TableTennisTrace>,
+    table: &TableGeometry,
+    target: [f64; 2],
+    out: &Path,
+) -> Result<Vec<PathBuf>, ExperimentError> {
+    let mut written = vec![curves(
+        results,
+        "Figure 5.5: table tennis, outcome = landing point, mean ± std over trials",
+        "Outcome entropy (landing point)",
+        out.join("fig5_5_learning_curves"),
+    )?];
+    written.push(top_view(
+        results,
+        table,
+        target,
+        "Figure 5.6: landing points of 50 samples of the final policy (exp. 1, trial 1)",
+        out.join("fig5_6_landing_points"),
+    )?);
+    let panels = results
+        .summaries
+        .iter()
+        .zip(&results.trials)
+        .map(|(s, trials)| TrajectoryPanel {
+            title: s.label.clone(),
+            paths: trials[0]
+                .final_samples
+                .iter()
+                .map(|f| f.trace.ball_path.clone())
+                .collect(),
+            target: Some(target),
+            color: None,
+        })
+        .collect();
+    let mut fig = BallTrajectories::new(panels)
+        .with_title("Figure 5.7: ball paths of 50 samples of the final policy (exp. 1, trial 1)");
+    fig.table = *table;
+    written.push(
+        ball_trajectories(&fig, out.join("fig5_7_ball_trajectories"))
+            .map_err(plot_error)?
+            .png,
+    );
+    Ok(written)
+}
+
+fn top_view(
+    results: &ExperimentResults<TableTennisTrace>,
+    table: &TableGeometry,
+    target: [f64; 2],
+    title: &str,
+    stem: PathBuf,
+) -> Result<PathBuf, ExperimentError> {
+    let panels = results
+        .summaries
+        .iter()
+        .zip(&results.trials)
+        .map(|(s, trials)| LandingPanel {
+            title: s.label.clone(),
+            points: trials[0]
+                .final_samples
+                .iter()
+                .filter_map(|f| f.trace.landing_point)
+                .collect(),
+            target: Some(target),
+            color: None,
+        })
+        .collect();
+    let mut fig = TableTopView::new(panels).with_title(title);
+    fig.table = *table;
+    Ok(table_top_view(&fig, stem).map_err(plot_error)?.png)
+}
+
+/// Figures 5.8 and 5.9 of experiment 2, plus its learning curves.
+fn speed_figures(
+    results: &ExperimentResults<TableTennisTrace>,
+    table: &TableGeometry,
+    target: [f64; 2],
+    out: &Path,
+) -> Result<Vec<PathBuf>, ExperimentError> {
+    let groups = results
+        .summaries
+        .iter()
+        .zip(&results.trials)
+        .map(|(s, trials)| ValueGroup {
+            label: s.label.clone(),
+            values: trials[0]
+                .final_samples
+                .iter()
+                .filter_map(|f| f.trace.landing_speed)
+                .collect(),
+            color: None,
+        })
+        .collect();
+    let fig = Distributions::strip(groups, "impact speed [m/s]").with_title(
+        "Figure 5.8: impact speeds of 50 samples of the final policy (exp. 2, trial 1)",
+    );
+    let mut written = vec![
+        strip_or_histogram(&fig, out.join("fig5_8_impact_speeds"))
+            .map_err(plot_error)?
+            .png,
+    ];
+    written.push(top_view(
+        results,
+        table,
+        target,
+        "Figure 5.9: landing points in the speed experiment (exp. 2, trial 1)",
+        out.join("fig5_9_speed_landing_points"),
+    )?);
+    written.push(curves(
+        results,
+        "Table tennis, outcome = impact speed, mean ± std over trials",
+        "Outcome entropy (impact speed)",
+        out.join("fig5_8b_speed_learning_curves"),
+    )?);
+    Ok(written)
+}
