@@ -62,11 +62,15 @@ fn tiny_reproduction_writes_tables_and_figures() {
 
     for stem in [
         "fig5_4_robot",
+        "fig5_4_robot_closeup",
         "fig5_5_learning_curves",
         "fig5_6_landing_points",
+        "fig5_6b_landing_points_zoom",
         "fig5_7_ball_trajectories",
         "fig5_8_impact_speeds",
         "fig5_9_speed_landing_points",
+        "fig5_9b_speed_landing_points_zoom",
+        "fig5_8b_speed_learning_curves",
     ] {
         assert!(out.join(format!("{stem}.png")).exists(), "{stem}.png");
         assert!(out.join(format!("{stem}.svg")).exists(), "{stem}.svg");
