@@ -614,7 +614,7 @@ fn tables(
         "\n# Robot table tennis, {} (no thesis numbers)\n\n",
         Experiment::ImpactSpeed.title()
     ));
-    out.push_str(&format!("Final policy, mean ± std over trials, same settings as experiment 1 except that Empowered Skills integrates over the speed region [0, 12] m/s on {SPEED_GRID_POINTS} grid points (module docs). Outcome entropy is that of a Gaussian fitted to the 50 impact speeds (1-D; a rollout without a landing counts with its clamped exit speed); the landing-point entropy is that of the same samples' landing points, for comparison with experiment 1.\n\n"));
+    out.push_str(&format!("Final policy, mean ± std over trials, same settings as experiment 1 except that Empowered Skills integrates over the speed region [0, 12] m/s on {SPEED_GRID_POINTS} grid points (module docs). Outcome entropy is that of a Gaussian fitted to the 50 impact speeds (1-D; a rollout without a landing counts with its clamped exit speed); the landing-point entropy is that of the same samples' landing points, for comparison with experiment 1. REPS, MORE and CMA-ES never see the outcome and use the same seeds as in experiment 1, so their runs repeat experiment 1's exactly.\n\n"));
     out.push_str("| setting | policy entropy | speed entropy, Gaussian fit | speed entropy, k-NN | average reward | impact speed [m/s] | speed std [m/s] | landing-point entropy (exp. 2) | landing-point entropy (exp. 1) |\n");
     out.push_str("|---|---|---|---|---|---|---|---|---|\n");
     for (i, s) in speed.summaries.iter().enumerate() {
@@ -983,7 +983,7 @@ fn zoom_view(
         .map(|(i, (s, trials))| ScatterPanel {
             title: s.label.clone(),
             sets: vec![PointSet::new(
-                "landing points",
+                "landing points (colour per setting)",
                 trials[0]
                     .final_samples
                     .iter()
@@ -1007,13 +1007,13 @@ fn zoom_view(
     fig.x_range = Some([target[0] - ZOOM, target[0] + ZOOM]);
     fig.y_range = Some([target[1] - ZOOM, target[1] + ZOOM]);
     fig.columns = 3;
-    fig.panel_size = [340, 340];
+    fig.panel_size = [380, 380];
     fig.marker_size = 3;
     Ok(scatter_panels(&fig, stem).map_err(plot_error)?.png)
 }
 
 /// Half the side of the zoomed landing views, in metres.
-const ZOOM: f64 = 0.15;
+const ZOOM: f64 = 0.33;
 
 fn curves(
     results: &ExperimentResults<TableTennisTrace>,
@@ -1065,14 +1065,23 @@ fn landing_figures(
         results,
         table,
         target,
-        "Figure 5.6 (zoom): landing points within 15 cm of the target (exp. 1, trial 1)",
+        "Figure 5.6 (zoom): landing points within 33 cm of the target, with the table's corner (exp. 1, trial 1)",
         out.join("fig5_6b_landing_points_zoom"),
     )?);
+    // As in the thesis, REPS and Empowered Skills only: the paths of six settings side
+    // by side would be too narrow to read.
     let panels = results
         .summaries
         .iter()
         .zip(&results.trials)
-        .map(|(s, trials)| TrajectoryPanel {
+        .zip(&results.config.settings)
+        .filter(|(_, spec)| {
+            matches!(
+                spec.algorithm,
+                AlgorithmKind::Reps | AlgorithmKind::Empowered
+            )
+        })
+        .map(|((s, trials), _)| TrajectoryPanel {
             title: s.label.clone(),
             paths: trials[0]
                 .final_samples
@@ -1084,7 +1093,7 @@ fn landing_figures(
         })
         .collect();
     let mut fig = BallTrajectories::new(panels)
-        .with_title("Figure 5.7: ball paths of 50 samples of the final policy (exp. 1, trial 1)");
+        .with_title("Figure 5.7: ball paths of 50 samples of the final policy, REPS and Empowered Skills (exp. 1, trial 1)");
     fig.table = *table;
     written.push(
         ball_trajectories(&fig, out.join("fig5_7_ball_trajectories"))
@@ -1161,7 +1170,7 @@ fn speed_figures(
         results,
         table,
         target,
-        "Figure 5.9 (zoom): landing points within 15 cm of the target (exp. 2, trial 1)",
+        "Figure 5.9 (zoom): landing points within 33 cm of the target, with the table's corner (exp. 2, trial 1)",
         out.join("fig5_9b_speed_landing_points_zoom"),
     )?);
     written.push(curves(
