@@ -68,9 +68,11 @@ pub enum YScale {
     /// Linear.
     #[default]
     Linear,
-    /// Symmetric log: `sign(y) · log10(1 + |y| / linthresh)`, linear near zero and
-    /// logarithmic in magnitude beyond `linthresh`. Tick labels show the original
-    /// values. Suits rewards spanning −1e6 … −1e3. `linthresh` must be finite and > 0.
+    /// Symmetric log: `y / linthresh` for |y| ≤ linthresh and
+    /// `sign(y) · (1 + log10(|y| / linthresh))` beyond, so that whole ticks sit at
+    /// ±linthresh·10^k (exact decades when `linthresh` is a power of ten). Tick labels
+    /// show the original values. Suits rewards spanning −1e6 … −1e3. `linthresh` must be
+    /// finite and > 0.
     SymLog {
         /// Where the scale turns from linear to logarithmic.
         linthresh: f64,
@@ -81,14 +83,27 @@ impl YScale {
     fn forward(self, y: f64) -> f64 {
         match self {
             YScale::Linear => y,
-            YScale::SymLog { linthresh } => y.signum() * (y.abs() / linthresh).ln_1p() / 10f64.ln(),
+            YScale::SymLog { linthresh } => {
+                let a = y.abs() / linthresh;
+                if a <= 1.0 {
+                    y / linthresh
+                } else {
+                    y.signum() * (1.0 + a.log10())
+                }
+            }
         }
     }
 
     fn inverse(self, t: f64) -> f64 {
         match self {
             YScale::Linear => t,
-            YScale::SymLog { linthresh } => t.signum() * linthresh * (10f64.powf(t.abs()) - 1.0),
+            YScale::SymLog { linthresh } => {
+                if t.abs() <= 1.0 {
+                    t * linthresh
+                } else {
+                    t.signum() * linthresh * 10f64.powf(t.abs() - 1.0)
+                }
+            }
         }
     }
 }
@@ -387,7 +402,11 @@ mod tests {
         for y in [-1e6, -1234.5, -1.0, 0.0, 0.5, 42.0] {
             assert!((s.inverse(s.forward(y)) - y).abs() <= 1e-9 * y.abs().max(1.0));
         }
-        assert!((s.forward(-999.0) + 3.0).abs() < 1e-12);
+        // Whole ticks are decades: −1000 sits at −(1 + 3).
+        assert!((s.forward(-1000.0) + 4.0).abs() < 1e-12);
+        assert!((s.inverse(-4.0) + 1000.0).abs() < 1e-9);
+        // Linear inside ±linthresh, continuous at the threshold.
+        assert!((s.forward(0.5) - 0.5).abs() < 1e-15 && (s.forward(1.0) - 1.0).abs() < 1e-15);
         assert_eq!(YScale::Linear.forward(-7.0), -7.0);
     }
 }

@@ -218,7 +218,9 @@ fn figures(
     let curves = LearningCurves::new(vec![
         CurvePanel::new("Outcome entropy", "entropy [nats]", series(1)),
         CurvePanel::new("Policy entropy", "entropy [nats]", series(0)),
-        CurvePanel::new("Average reward", "reward", series(2)).symlog(1.0),
+        CurvePanel::new("Average reward", "reward (symmetric log)", series(2))
+            .symlog(100.0)
+            .with_y_range(-1e7, -10.0),
     ])
     .with_title("Figure 5.1: reaching, mean ± std over trials");
     written.push(
