@@ -5,7 +5,8 @@ use crate::experiment::{SettingSummary, Stat};
 /// A thesis table row: (policy entropy, outcome entropy, average reward), each mean ± std.
 pub type ThesisRow = Option<[(f64, f64); 3]>;
 
-fn fmt(s: &Stat, digits: usize) -> String {
+/// `mean ± std` with `digits` decimals, or `–` for a missing value.
+pub(crate) fn fmt(s: &Stat, digits: usize) -> String {
     if !s.mean.is_finite() {
         return "–".into();
     }
@@ -19,15 +20,31 @@ fn fmt_thesis(v: Option<(f64, f64)>, digits: usize) -> String {
     }
 }
 
-/// Renders the comparison table. `thesis[i]` is the thesis row for `summaries[i]`.
+/// Renders the comparison table. `thesis[i]` is the thesis row for `summaries[i]`;
+/// policy entropy, outcome entropy and reward get 2, 3 and 1 decimals.
 pub fn comparison_table(
     title: &str,
     summaries: &[SettingSummary],
     thesis: &[(String, ThesisRow)],
     notes: &[String],
 ) -> String {
+    comparison_table_with(title, summaries, thesis, notes, [2, 3, 1], "its table")
+}
+
+/// [`comparison_table`] with the decimals of (policy entropy, outcome entropy, reward)
+/// and the name of the thesis's table.
+pub fn comparison_table_with(
+    title: &str,
+    summaries: &[SettingSummary],
+    thesis: &[(String, ThesisRow)],
+    notes: &[String],
+    digits: [usize; 3],
+    source: &str,
+) -> String {
     let mut out = format!("# {title}\n\n");
-    out.push_str("Final policy, mean ± std over trials. Ours are measured on the final policy's samples; the thesis's numbers are from its table.\n\n");
+    out.push_str(&format!(
+        "Final policy, mean ± std over trials. Ours are measured on the final policy's samples; the thesis's numbers are from {source}.\n\n"
+    ));
     out.push_str("| setting | policy entropy | (thesis) | outcome entropy, Gaussian fit | (thesis) | outcome entropy, k-NN | average reward | (thesis) |\n");
     out.push_str("|---|---|---|---|---|---|---|---|\n");
     for s in summaries {
@@ -38,13 +55,13 @@ pub fn comparison_table(
         out.push_str(&format!(
             "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
             s.label,
-            fmt(&s.policy_entropy, 2),
-            fmt_thesis(row.map(|r| r[0]), 2),
-            fmt(&s.outcome_entropy, 3),
-            fmt_thesis(row.map(|r| r[1]), 3),
-            fmt(&s.outcome_entropy_knn, 3),
-            fmt(&s.mean_reward, 1),
-            fmt_thesis(row.map(|r| r[2]), 1),
+            fmt(&s.policy_entropy, digits[0]),
+            fmt_thesis(row.map(|r| r[0]), digits[0]),
+            fmt(&s.outcome_entropy, digits[1]),
+            fmt_thesis(row.map(|r| r[1]), digits[1]),
+            fmt(&s.outcome_entropy_knn, digits[1]),
+            fmt(&s.mean_reward, digits[2]),
+            fmt_thesis(row.map(|r| r[2]), digits[2]),
         ));
     }
     if !notes.is_empty() {

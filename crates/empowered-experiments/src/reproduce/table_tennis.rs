@@ -71,7 +71,7 @@ use empowered_tasks::table_tennis::{
 };
 use empowered_tasks::Task;
 
-use super::table::ThesisRow;
+use super::table::{fmt, ThesisRow};
 use super::{ReproduceOptions, ReproduceReport};
 use crate::config::{AlgorithmKind, ExperimentConfig, SettingSpec, TaskSpec};
 use crate::experiment::{run_experiment, ExperimentResults, RunOptions, SettingSummary, Stat};
@@ -466,54 +466,6 @@ impl Details {
     }
 }
 
-/// The comparison table with the thesis's precision (three decimals throughout; the
-/// shared [`super::table::comparison_table`] rounds rewards to one decimal, too coarse for
-/// rewards between 10 and 20).
-fn comparison_table(
-    title: &str,
-    summaries: &[SettingSummary],
-    thesis: &[(String, ThesisRow)],
-    notes: &[String],
-) -> String {
-    let th = |v: Option<(f64, f64)>| match v {
-        Some((m, s)) => format!("{m:.3} ± {s:.3}"),
-        None => "–".into(),
-    };
-    let mut out = format!("# {title}\n\n");
-    out.push_str("Final policy, mean ± std over trials. Ours are measured on the final policy's samples; the thesis's numbers are from its Table 5.2.\n\n");
-    out.push_str("| setting | policy entropy | (thesis) | outcome entropy, Gaussian fit | (thesis) | outcome entropy, k-NN | average reward | (thesis) |\n");
-    out.push_str("|---|---|---|---|---|---|---|---|\n");
-    for s in summaries {
-        let row = thesis
-            .iter()
-            .find(|(l, _)| *l == s.label)
-            .and_then(|(_, r)| *r);
-        out.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
-            s.label,
-            fmt(&s.policy_entropy, 3),
-            th(row.map(|r| r[0])),
-            fmt(&s.outcome_entropy, 3),
-            th(row.map(|r| r[1])),
-            fmt(&s.outcome_entropy_knn, 3),
-            fmt(&s.mean_reward, 3),
-            th(row.map(|r| r[2])),
-        ));
-    }
-    out.push('\n');
-    for n in notes {
-        out.push_str(&format!("- {n}\n"));
-    }
-    out
-}
-
-fn fmt(s: &Stat, digits: usize) -> String {
-    if !s.mean.is_finite() {
-        return "–".into();
-    }
-    format!("{:.*} ± {:.*}", digits, s.mean, digits, s.std)
-}
-
 /// Indices of the Empowered Skills settings, in their order in the configuration.
 fn empowered_indices(config: &ExperimentConfig) -> Vec<usize> {
     config
@@ -590,7 +542,7 @@ fn tables(
         ),
         "Policy entropy is ½·ln det(2πe·Σ) of the final 18-D search distribution (9 DMP goals, 9 goal velocities; the thesis's absolute values depend on its parameter scales). Outcome entropy is the entropy of a Gaussian fitted to the final policy's 50 landing points; k-NN is the Kozachenko–Leonenko estimate (k = 3) of the same points. Rollouts without a landing count with their clamped exit point.".into(),
     ];
-    let mut out = comparison_table(
+    let mut out = super::table::comparison_table_with(
         &format!(
             "Table 5.2: robot table tennis, {}",
             Experiment::LandingPoint.title()
@@ -598,6 +550,8 @@ fn tables(
         &landing.summaries,
         &thesis,
         &notes,
+        [3, 3, 3],
+        "its Table 5.2",
     );
     out.push('\n');
     out.push_str(&details_table(

@@ -1,0 +1,99 @@
+//! `reproduce reaching` end to end on a tiny budget, and thread-count independence of
+//! whole experiments.
+
+use empowered_experiments::reproduce::{reaching, ReproduceOptions};
+use empowered_experiments::{run_experiment, ExperimentConfig, RunOptions};
+use empowered_tasks::{ReachingConfig, ReachingTask};
+
+fn opts(out: std::path::PathBuf) -> ReproduceOptions {
+    ReproduceOptions {
+        out,
+        resume: false,
+        progress: false,
+        seed: 3,
+        trials: Some(1),
+        iterations: Some(3),
+        skip_baselines: false,
+    }
+}
+
+#[test]
+fn reproduce_reaching_writes_the_table_and_figures() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("reaching");
+    let report = reaching::reproduce(&opts(out.clone())).unwrap();
+    assert!(report.table.contains("Table 5.1"));
+    for label in ["REPS", "β=30", "β=300", "β=3000", "MORE", "CMA-ES"] {
+        assert!(
+            report.table.contains(&format!("| {label} |")),
+            "{label} missing:\n{}",
+            report.table
+        );
+    }
+    // The thesis's numbers are printed beside ours.
+    assert!(report.table.contains("-17.394 ± 0.989") && report.table.contains("-2144.0 ± 1946.0"));
+    assert_eq!(report.checks.len(), 2, "{:?}", report.checks);
+    assert!(out.join("table_5_1.md").exists() && out.join("summary.json").exists());
+    for stem in [
+        "fig5_1_learning_curves",
+        "fig5_2_arm_postures",
+        "fig5_3_joint_scatter",
+    ] {
+        for ext in ["png", "svg"] {
+            let f = out.join(format!("{stem}.{ext}"));
+            assert!(
+                std::fs::metadata(&f)
+                    .map(|m| m.len() > 1000)
+                    .unwrap_or(false),
+                "{}",
+                f.display()
+            );
+        }
+    }
+    // A second run into the same folder is refused; --resume reuses every trial.
+    assert!(reaching::reproduce(&opts(out.clone())).is_err());
+    let resumed = reaching::reproduce(&ReproduceOptions {
+        resume: true,
+        ..opts(out)
+    })
+    .unwrap();
+    assert_eq!(resumed.resumed, 6);
+    assert_eq!(resumed.table, report.table);
+}
+
+#[test]
+fn experiments_do_not_depend_on_the_thread_count() {
+    let cfg = ExperimentConfig::from_toml(
+        r#"
+name = "threads"
+seed = 11
+trials = 2
+iterations = 4
+samples = 12
+[task]
+name = "reaching"
+[[settings]]
+algorithm = "reps"
+[[settings]]
+algorithm = "empowered"
+beta = 300.0
+[[settings]]
+algorithm = "more"
+[[settings]]
+algorithm = "cmaes"
+"#,
+    )
+    .unwrap();
+    let task = ReachingTask::new(ReachingConfig::default()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let out = dir.path().join(format!("t{threads}"));
+        pool.install(|| run_experiment(&cfg, &task, &out, &RunOptions::default()).unwrap());
+        std::fs::read(out.join("summary.json")).unwrap()
+    };
+    assert_eq!(run(1), run(3));
+}
