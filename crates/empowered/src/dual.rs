@@ -418,20 +418,33 @@ impl EmpoweredDual<'_> {
             let mut h = (bm.transpose() * &bm) / eta;
             // Outcome part: β' Cov_p̂(φ) (+ β'λ I) in the ν block, as one k×S·S×k product
             // over the significant nodes (SIMD gemm).
-            // dev is k×S, one column per significant node; Cov = dev·devᵀ (SIMD gemm).
-            let ns = significant.len();
-            let mut dev = Vec::with_capacity(k * ns);
-            for &m in &significant {
-                let sp = p[m].sqrt();
-                dev.extend(
-                    gt[m * k..(m + 1) * k]
-                        .iter()
-                        .zip(g_p.iter())
-                        .map(|(g, mean)| (g - mean) * sp),
-                );
+            // Cov = Σ_m p_m (g_m − ḡ)(g_m − ḡ)ᵀ over the significant nodes, accumulated
+            // in blocks of 256 nodes (one small reused buffer, SIMD gemm): no large
+            // temporary matrix per evaluation.
+            const BLOCK: usize = 256;
+            let gp = g_p.as_slice();
+            let mut cov = DMatrix::<f64>::zeros(k, k);
+            let mut block = DMatrix::<f64>::zeros(k, BLOCK);
+            // The Hessian only shapes the steps (value and gradient are exact), so when p̂
+            // is spread over many nodes it is estimated from an evenly strided subset of at
+            // most 1024 of them, reweighted; the trust region absorbs the difference.
+            let stride = significant.len().div_ceil(1024).max(1);
+            let subset: Vec<usize> = significant.iter().step_by(stride).copied().collect();
+            let sub_mass: f64 = subset.iter().map(|&m| p[m]).sum();
+            let scale = if sub_mass > 0.0 { 1.0 / sub_mass } else { 1.0 };
+            for chunk in subset.chunks(BLOCK) {
+                if chunk.len() != block.ncols() {
+                    block = DMatrix::zeros(k, chunk.len());
+                }
+                for (c, &m) in chunk.iter().enumerate() {
+                    let sp = (p[m] * scale).sqrt();
+                    let dst = &mut block.as_mut_slice()[c * k..(c + 1) * k];
+                    for ((d, g), mean) in dst.iter_mut().zip(&gt[m * k..(m + 1) * k]).zip(gp) {
+                        *d = (g - mean) * sp;
+                    }
+                }
+                cov.gemm(1.0, &block, &block.transpose(), 1.0);
             }
-            let dev = DMatrix::from_vec(k, ns, dev);
-            let cov = &dev * dev.transpose();
             for i in 0..k {
                 for j in 0..k {
                     h[(i + 1, j + 1)] += self.beta * cov[(i, j)];

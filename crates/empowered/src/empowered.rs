@@ -247,7 +247,7 @@ fn setup_features(
                 )));
             }
             let phi = features.matrix(&inside);
-            let g = quad.feature_matrix(&features).transpose();
+            let g = quad.feature_matrix_transposed(&features);
             let log_w = vec![quad.log_weight; g.ncols()];
             Ok(FeatureSetup {
                 phi,

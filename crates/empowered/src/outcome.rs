@@ -356,6 +356,11 @@ impl Quadrature {
     /// The M×k feature matrix at the nodes. On a tensor grid Gaussian RBFs factorise
     /// over dimensions, so it costs M·k·d multiplications and only n·k·d exponentials.
     pub fn feature_matrix(&self, f: &RbfFeatures) -> DMatrix<f64> {
+        self.feature_matrix_transposed(f).transpose()
+    }
+
+    /// The transposed k×M feature matrix (one column per node), the layout the dual uses.
+    pub fn feature_matrix_transposed(&self, f: &RbfFeatures) -> DMatrix<f64> {
         let k = f.len();
         let m = self.nodes.len();
         match self.grid {
@@ -375,25 +380,25 @@ impl Quadrature {
                         v
                     })
                     .collect();
-                let mut g = DMatrix::zeros(m, k);
-                for idx in 0..m {
+                let mut g = DMatrix::zeros(k, m);
+                let data = g.as_mut_slice();
+                for (idx, col) in data.chunks_exact_mut(k).enumerate() {
                     let mut rem = idx;
                     let mut coords = [0usize; 3];
                     for j in (0..d).rev() {
                         coords[j] = rem % n;
                         rem /= n;
                     }
-                    for i in 0..k {
-                        let mut v = 1.0;
-                        for (j, fj) in factors.iter().enumerate() {
-                            v *= fj[coords[j] * k + i];
+                    col.copy_from_slice(&factors[0][coords[0] * k..(coords[0] + 1) * k]);
+                    for (j, fj) in factors.iter().enumerate().skip(1) {
+                        for (v, x) in col.iter_mut().zip(&fj[coords[j] * k..(coords[j] + 1) * k]) {
+                            *v *= x;
                         }
-                        g[(idx, i)] = v;
                     }
                 }
                 g
             }
-            None => f.matrix(&self.nodes),
+            None => f.matrix(&self.nodes).transpose(),
         }
     }
 }
