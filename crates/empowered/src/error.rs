@@ -58,7 +58,6 @@ pub enum Error {
 }
 
 impl Error {
-    #[allow(dead_code)]
     pub(crate) fn param(name: &str, value: f64, reason: &str) -> Self {
         Error::InvalidParameter {
             name: name.to_string(),

@@ -4,7 +4,7 @@
 //! log-densities, entropies and KL divergences cost one triangular solve each and never
 //! form Σ⁻¹ explicitly.
 
-use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
+use nalgebra::{Cholesky, DMatrix, DVector};
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
@@ -361,9 +361,6 @@ pub struct FitReport {
     /// Whether the previous covariance was kept because the fit was degenerate.
     pub fallback_used: bool,
 }
-
-/// Convenience for `Cholesky<f64, Dyn>` users.
-pub type CholeskyFactor = Cholesky<f64, Dyn>;
 
 #[cfg(test)]
 mod tests {
