@@ -336,28 +336,41 @@ impl EmpoweredDual<'_> {
             .collect()
     }
 
+    /// The node logits ln w_m − ν·G_m of the outcome integral.
+    fn node_logits(&self, nu: &[f64]) -> Vec<f64> {
+        if self.k() == 0 {
+            return self.log_w.to_vec();
+        }
+        let gnu = self.gt.tr_mul(&DVector::from_column_slice(nu));
+        gnu.iter().zip(self.log_w).map(|(g, lw)| lw - g).collect()
+    }
+
     /// The dual value alone at (ln η, ν), for line searches.
     pub fn value(&self, x: &[f64]) -> f64 {
-        let k = self.k();
+        self.value_and_logits(x).0
+    }
+
+    /// The value and the node logits, which [`Self::eval`] can reuse at the same point.
+    fn value_and_logits(&self, x: &[f64]) -> (f64, Vec<f64>) {
         let eta = x[0].exp();
         let nu = &x[1..];
         let n = self.r.len();
         let a: Vec<f64> = self.combined(nu).iter().map(|v| v / eta).collect();
-        let b: Vec<f64> = if k == 0 {
-            self.log_w.to_vec()
-        } else {
-            let gnu = self.gt.tr_mul(&DVector::from_column_slice(nu));
-            gnu.iter().zip(self.log_w).map(|(g, lw)| lw - g).collect()
-        };
+        let b = self.node_logits(nu);
         let nu2: f64 = nu.iter().map(|v| v * v).sum();
-        eta * self.epsilon
+        let value = eta * self.epsilon
             + eta * (log_sum_exp(&a) - (n as f64).ln())
             + self.beta * log_sum_exp(&b)
-            + 0.5 * self.beta * self.l2 * nu2
+            + 0.5 * self.beta * self.l2 * nu2;
+        (value, b)
     }
 
     /// Evaluates the dual at (ln η, ν).
     pub fn eval(&self, x: &[f64], hessian: bool) -> DualEval {
+        self.eval_with_logits(x, hessian, None)
+    }
+
+    fn eval_with_logits(&self, x: &[f64], hessian: bool, logits: Option<Vec<f64>>) -> DualEval {
         let k = self.k();
         let n = self.r.len();
         let eta = x[0].exp();
@@ -370,12 +383,7 @@ impl EmpoweredDual<'_> {
         let nu_v = DVector::from_column_slice(nu);
         let m_nodes = self.gt.ncols();
         let gt = self.gt.as_slice();
-        let b: Vec<f64> = if k == 0 {
-            self.log_w.to_vec()
-        } else {
-            let gnu = self.gt.tr_mul(&DVector::from_column_slice(nu));
-            gnu.iter().zip(self.log_w).map(|(g, lw)| lw - g).collect()
-        };
+        let b = logits.unwrap_or_else(|| self.node_logits(nu));
         let mut p = vec![0.0; m_nodes];
         let lse_b = softmax_into(&b, &mut p);
         // Nodes whose probability is below 1e-17 of the largest contribute less than
@@ -528,6 +536,7 @@ impl EmpoweredDual<'_> {
             let mut accepted = false;
             let mut nf;
             let mut trials = 0;
+            let mut accepted_logits = None;
             for _ in 0..40 {
                 trials += 1;
                 // Two-metric projection: a variable sitting on its bound whose step points
@@ -581,7 +590,7 @@ impl EmpoweredDual<'_> {
                     hf[(a, a)] -= lam * (h[(i, i)].max(0.0) + 1e-9 * scale_all);
                 }
                 let predicted = -(gf.dot(&dx) + 0.5 * dx.dot(&(&hf * &dx)));
-                let en_value = self.value(&xn);
+                let (en_value, en_logits) = self.value_and_logits(&xn);
                 let actual = ev.value - en_value;
                 let rho = if predicted > 0.0 {
                     actual / predicted
@@ -602,6 +611,7 @@ impl EmpoweredDual<'_> {
                         .zip(&x)
                         .any(|(a, b)| (a - b).abs() > 1e-15 * (1.0 + b.abs()));
                     x = xn;
+                    accepted_logits = Some(en_logits);
                     accepted = moved;
                     break;
                 }
@@ -611,7 +621,8 @@ impl EmpoweredDual<'_> {
             history.push((ev.value, ev.residual.amax(), ev.d_eta.abs(), trials));
             let previous = ev.value;
             let previous_weights = std::mem::take(&mut ev.weights);
-            ev = self.eval(&x, true);
+            // The accepted trial's node logits are those of the new point: reuse them.
+            ev = self.eval_with_logits(&x, true, accepted_logits.take());
             if !accepted {
                 break;
             }
