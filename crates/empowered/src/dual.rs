@@ -350,19 +350,22 @@ impl EmpoweredDual<'_> {
         self.value_and_logits(x).0
     }
 
-    /// The value and the node logits, which [`Self::eval`] can reuse at the same point.
-    fn value_and_logits(&self, x: &[f64]) -> (f64, Vec<f64>) {
+    /// The value and p̂ on the nodes with its log-normaliser, which the next evaluation at
+    /// the same point reuses.
+    fn value_and_logits(&self, x: &[f64]) -> (f64, (Vec<f64>, f64)) {
         let eta = x[0].exp();
         let nu = &x[1..];
         let n = self.r.len();
         let a: Vec<f64> = self.combined(nu).iter().map(|v| v / eta).collect();
         let b = self.node_logits(nu);
+        let mut p = vec![0.0; b.len()];
+        let lse_b = softmax_into(&b, &mut p);
         let nu2: f64 = nu.iter().map(|v| v * v).sum();
         let value = eta * self.epsilon
             + eta * (log_sum_exp(&a) - (n as f64).ln())
-            + self.beta * log_sum_exp(&b)
+            + self.beta * lse_b
             + 0.5 * self.beta * self.l2 * nu2;
-        (value, b)
+        (value, (p, lse_b))
     }
 
     /// Evaluates the dual at (ln η, ν).
@@ -370,7 +373,12 @@ impl EmpoweredDual<'_> {
         self.eval_with_logits(x, hessian, None)
     }
 
-    fn eval_with_logits(&self, x: &[f64], hessian: bool, logits: Option<Vec<f64>>) -> DualEval {
+    fn eval_with_logits(
+        &self,
+        x: &[f64],
+        hessian: bool,
+        nodes: Option<(Vec<f64>, f64)>,
+    ) -> DualEval {
         let k = self.k();
         let n = self.r.len();
         let eta = x[0].exp();
@@ -383,9 +391,12 @@ impl EmpoweredDual<'_> {
         let nu_v = DVector::from_column_slice(nu);
         let m_nodes = self.gt.ncols();
         let gt = self.gt.as_slice();
-        let b = logits.unwrap_or_else(|| self.node_logits(nu));
-        let mut p = vec![0.0; m_nodes];
-        let lse_b = softmax_into(&b, &mut p);
+        let (p, lse_b) = nodes.unwrap_or_else(|| {
+            let b = self.node_logits(nu);
+            let mut p = vec![0.0; m_nodes];
+            let lse = softmax_into(&b, &mut p);
+            (p, lse)
+        });
         // Nodes whose probability is below 1e-17 of the largest contribute less than
         // M·1e-17 to any expectation: skip them (p̂ is often very peaked).
         let p_max = p.iter().cloned().fold(0.0, f64::max);
@@ -621,7 +632,7 @@ impl EmpoweredDual<'_> {
             history.push((ev.value, ev.residual.amax(), ev.d_eta.abs(), trials));
             let previous = ev.value;
             let previous_weights = std::mem::take(&mut ev.weights);
-            // The accepted trial's node logits are those of the new point: reuse them.
+            // The accepted trial evaluated p̂ at the new point already: reuse it.
             ev = self.eval_with_logits(&x, true, accepted_logits.take());
             if !accepted {
                 break;
