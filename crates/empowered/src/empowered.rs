@@ -367,8 +367,11 @@ pub fn empowered_update(
         sol.iterations += reps.iterations;
         sol
     };
-    // Residual in feature units, whatever β is.
-    let residual = {
+    // Residual in feature units. The joint solve reports it at its solution; with β = 0
+    // (plain REPS weights, ν = 0, p̂ uniform) it tells how far REPS is from matching.
+    let residual = if config.beta > 0.0 {
+        sol.feature_residual
+    } else {
         let w = nalgebra::DVector::from_column_slice(&sol.weights);
         let phi_w = setup.phi.transpose() * &w;
         let nu = nalgebra::DVector::from_column_slice(&sol.nu);
