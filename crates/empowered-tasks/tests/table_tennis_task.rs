@@ -1,7 +1,9 @@
 //! The table-tennis task: the imitated stroke, rewards, outcomes, failure reasons and bad input.
 
 use empowered_tasks::table_tennis::player::{BallGun, GunVariant, PlayerConfig};
-use empowered_tasks::table_tennis::task::{OutcomeKind, TableTennisConfig, TableTennisTask};
+use empowered_tasks::table_tennis::task::{
+    LostReturn, OutcomeKind, TableTennisConfig, TableTennisTask,
+};
 use empowered_tasks::{Task, TaskError};
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
@@ -47,9 +49,9 @@ fn initial_mean_returns_the_ball_onto_the_target() {
     assert_eq!(rollout.failure, None);
     let [x, y] = trace.landing_point.unwrap();
     let d = (x - 0.45).hypot(y - 1.15);
-    // Measured: 1.2 mm (reward 19.55); the player's own stroke lands within 0.01 mm.
+    // Measured: 1.2 mm (reward 19.99); the player's own stroke lands within 0.01 mm.
     assert!(d < 3e-3, "landing {d} m from the target");
-    assert!((rollout.reward - 1.0 / (d + 0.05)).abs() < 1e-12);
+    assert!((rollout.reward - 20.0 * 2.0 / (d + 2.0)).abs() < 1e-12);
     assert_eq!(rollout.outcome, vec![x, y]);
     // The trace is complete and agrees with the plain rollout.
     assert_eq!(task.rollout(&mean, 0).unwrap(), rollout);
@@ -221,6 +223,72 @@ fn a_ball_into_the_net_is_recorded() {
     let [_, y] = trace.landing_point.unwrap();
     assert!(y < 0.0, "the ball dropped on the robot's side");
     assert_well_formed(&task, &r);
+    // A lost return earns the miss reward by default.
+    assert!((r.reward + trace.min_distance).abs() < 1e-12, "{}", r.reward);
+}
+
+/// The default loses the point for a ball off the table; `LostReturn::Landing` scores
+/// it by its distance like any landing, and the offset sets the slope.
+#[test]
+fn off_table_returns_lose_the_point_unless_configured() {
+    // A target just beyond the end line: the imitated stroke lands off the table.
+    let off = |lost_return, reward_offset| {
+        let config = TableTennisConfig {
+            player: PlayerConfig {
+                target: [0.3, 1.45],
+                ..Default::default()
+            },
+            lost_return,
+            reward_offset,
+            ..Default::default()
+        };
+        let task = TableTennisTask::new(config).unwrap();
+        task.rollout_with_trace(&task.initial_mean(), 0).unwrap()
+    };
+    let (miss, trace) = off(LostReturn::Miss, 2.0);
+    assert_eq!(miss.failure.as_deref(), Some("off_table"));
+    let [x, y] = trace.landing_point.unwrap();
+    assert!(y > 1.37, "landed at y = {y}");
+    assert!((miss.reward + trace.min_distance).abs() < 1e-12);
+    assert!(miss.reward < 0.0 && miss.reward > -0.05, "{}", miss.reward);
+    let d = (x - 0.3).hypot(y - 1.45);
+    let (landing, _) = off(LostReturn::Landing, 2.0);
+    assert_eq!(landing.failure.as_deref(), Some("off_table"));
+    assert!((landing.reward - 40.0 / (d + 2.0)).abs() < 1e-12);
+    // The specification's original reward min(1/(d + 0.05), 20).
+    let (spec, _) = off(LostReturn::Landing, 0.05);
+    assert!((spec.reward - 1.0 / (d + 0.05)).abs() < 1e-12);
+}
+
+/// The reward falls with the distance from the target: 20 on it, 12 at 1.33 m.
+#[test]
+fn reward_falls_gently_with_distance() {
+    let task = task();
+    let mean = task.initial_mean();
+    let std = task.initial_std();
+    let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(7);
+    let mut landed = Vec::new();
+    for i in 0..60 {
+        let theta: Vec<f64> = mean
+            .iter()
+            .zip(&std)
+            .map(|(m, s)| m + s * Distribution::<f64>::sample(&StandardNormal, &mut rng))
+            .collect();
+        let (r, trace) = task.rollout_with_trace(&theta, i).unwrap();
+        if r.failure.is_none() {
+            let [x, y] = trace.landing_point.unwrap();
+            landed.push(((x - 0.45).hypot(y - 1.15), r.reward));
+        }
+    }
+    assert!(landed.len() > 40, "{}", landed.len());
+    landed.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for w in landed.windows(2) {
+        assert!(w[1].1 <= w[0].1, "{w:?}");
+    }
+    for (d, r) in &landed {
+        assert!((r - 40.0 / (d + 2.0)).abs() < 1e-12);
+        assert!(*r > 12.0 && *r <= 20.0);
+    }
 }
 
 #[test]

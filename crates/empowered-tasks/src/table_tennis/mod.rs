@@ -37,4 +37,4 @@ pub mod robot;
 pub use nalgebra::Vector3;
 pub mod task;
 
-pub use task::{OutcomeKind, TableTennisConfig, TableTennisTask, TableTennisTrace};
+pub use task::{LostReturn, OutcomeKind, TableTennisConfig, TableTennisTask, TableTennisTrace};
