@@ -224,7 +224,11 @@ fn a_ball_into_the_net_is_recorded() {
     assert!(y < 0.0, "the ball dropped on the robot's side");
     assert_well_formed(&task, &r);
     // A lost return earns the miss reward by default.
-    assert!((r.reward + trace.min_distance).abs() < 1e-12, "{}", r.reward);
+    assert!(
+        (r.reward + trace.min_distance).abs() < 1e-12,
+        "{}",
+        r.reward
+    );
 }
 
 /// The default loses the point for a ball off the table; `LostReturn::Landing` scores

@@ -31,14 +31,14 @@ fn main() {
     let quad = Quadrature::for_region(&region, &QuadratureConfig::default(), 0);
     let f = RbfFeatures::from_outcomes(&outcomes, 20, 2.0 / 64.0, &mut stream(0, &[2, 0])).unwrap();
     let phi = f.matrix(&outcomes);
-    let gt = quad.feature_matrix(&f).transpose();
-    let log_w = vec![quad.log_weight; gt.ncols()];
+    let nodes = quad.node_features(&f);
+    let log_w = vec![quad.log_weight; nodes.len()];
     let opts = SolverOptions::default();
     let reps = solve_reps(&r, 0.5, &opts);
     let dual = EmpoweredDual {
         r: &r,
         phi: &phi,
-        gt: &gt,
+        nodes: &nodes,
         log_w: &log_w,
         beta: beta / s,
         epsilon: 0.5,

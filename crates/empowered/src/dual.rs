@@ -281,6 +281,142 @@ pub fn solve_reps(r: &[f64], epsilon: f64, opts: &SolverOptions) -> DualSolution
     }
 }
 
+/// The RBF features at the quadrature nodes, in the layout the dual evaluates fastest.
+#[derive(Debug, Clone, PartialEq)]
+pub enum NodeFeatures {
+    /// Gᵀ (k×M): one column of k features per node.
+    Dense(DMatrix<f64>),
+    /// A 2-D tensor grid of n₁×n₂ nodes, node m = u·n₂ + v, whose features factorise:
+    /// G[m, j] = A[u, j]·B[v, j]. Stored as Aᵀ (k×n₁) and Bᵀ (k×n₂). The logits G·ν and
+    /// the expectation Gᵀp̂ then run as small matrix products on factors that stay in
+    /// cache, instead of streaming an M×k matrix.
+    Grid2 {
+        /// Aᵀ (k×n₁): the factors of the first (slow) coordinate.
+        at: DMatrix<f64>,
+        /// Bᵀ (k×n₂): the factors of the second (fast) coordinate.
+        bt: DMatrix<f64>,
+    },
+}
+
+impl NodeFeatures {
+    /// Number of features k.
+    pub fn k(&self) -> usize {
+        match self {
+            NodeFeatures::Dense(gt) => gt.nrows(),
+            NodeFeatures::Grid2 { at, .. } => at.nrows(),
+        }
+    }
+
+    /// Number of nodes M.
+    pub fn len(&self) -> usize {
+        match self {
+            NodeFeatures::Dense(gt) => gt.ncols(),
+            NodeFeatures::Grid2 { at, bt } => at.ncols() * bt.ncols(),
+        }
+    }
+
+    /// Whether there are no nodes.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The dense Gᵀ (k×M), materialised for a grid.
+    pub fn to_dense(&self) -> DMatrix<f64> {
+        match self {
+            NodeFeatures::Dense(gt) => gt.clone(),
+            NodeFeatures::Grid2 { .. } => {
+                let (k, m) = (self.k(), self.len());
+                let mut gt = DMatrix::zeros(k, m);
+                for (i, col) in gt.as_mut_slice().chunks_exact_mut(k).enumerate() {
+                    self.node_into(i, col);
+                }
+                gt
+            }
+        }
+    }
+
+    /// The features of node m, written into `out` (length k).
+    pub fn node_into(&self, m: usize, out: &mut [f64]) {
+        match self {
+            NodeFeatures::Dense(gt) => {
+                let k = gt.nrows();
+                out.copy_from_slice(&gt.as_slice()[m * k..(m + 1) * k]);
+            }
+            NodeFeatures::Grid2 { at, bt } => {
+                let (k, n2) = (at.nrows(), bt.ncols());
+                let (u, v) = (m / n2, m % n2);
+                let a = &at.as_slice()[u * k..(u + 1) * k];
+                let b = &bt.as_slice()[v * k..(v + 1) * k];
+                for ((o, x), y) in out.iter_mut().zip(a).zip(b) {
+                    *o = x * y;
+                }
+            }
+        }
+    }
+
+    /// G·ν at every node (length M).
+    pub fn dot_nu(&self, nu: &[f64]) -> Vec<f64> {
+        match self {
+            NodeFeatures::Dense(gt) => gt.tr_mul(&DVector::from_column_slice(nu)).data.into(),
+            NodeFeatures::Grid2 { at, bt } => {
+                let (n1, n2) = (at.ncols(), bt.ncols());
+                // L (n₂×n₁, column-major, so L[v, u] sits at u·n₂ + v) = (B·diag ν)·Aᵀ.
+                let mut b_nu = bt.transpose();
+                for (j, v) in nu.iter().enumerate() {
+                    b_nu.column_mut(j).scale_mut(*v);
+                }
+                let mut l = DMatrix::zeros(n2, n1);
+                l.gemm(1.0, &b_nu, at, 0.0);
+                l.data.into()
+            }
+        }
+    }
+
+    /// E_p[φ] = Σ_m p_m G_m over all nodes (length k).
+    pub fn expected(&self, p: &[f64]) -> Vec<f64> {
+        let all: Vec<usize> = (0..self.len()).collect();
+        self.expectation(p, &all)
+    }
+
+    /// Σ_m p_m G_m over the nodes (length k); for a dense matrix only the nodes listed in
+    /// `significant` are visited.
+    fn expectation(&self, p: &[f64], significant: &[usize]) -> Vec<f64> {
+        match self {
+            NodeFeatures::Dense(gt) => {
+                let k = gt.nrows();
+                let g = gt.as_slice();
+                let mut acc = vec![0.0; k];
+                for &m in significant {
+                    let pm = p[m];
+                    for (a, x) in acc.iter_mut().zip(&g[m * k..(m + 1) * k]) {
+                        *a += pm * x;
+                    }
+                }
+                acc
+            }
+            NodeFeatures::Grid2 { at, bt } => {
+                let (k, n1, n2) = (at.nrows(), at.ncols(), bt.ncols());
+                // Qᵀ (k×n₁) = Bᵀ·P with P (n₂×n₁) the column-major view of p; then
+                // E[φ_j] = Σ_u Aᵀ[j, u]·Qᵀ[j, u].
+                let pm = nalgebra::DMatrixView::from_slice(p, n2, n1);
+                let mut qt = DMatrix::zeros(k, n1);
+                qt.gemm(1.0, bt, &pm, 0.0);
+                let mut acc = vec![0.0; k];
+                for (qc, ac) in qt
+                    .as_slice()
+                    .chunks_exact(k)
+                    .zip(at.as_slice().chunks_exact(k))
+                {
+                    for ((s, q), a) in acc.iter_mut().zip(qc).zip(ac) {
+                        *s += q * a;
+                    }
+                }
+                acc
+            }
+        }
+    }
+}
+
 /// The Empowered Skills dual on samples: features Φ (N×k) of the sample outcomes, the
 /// quadrature rule (Gᵀ: k×M, ln w: M) and the standardised rewards.
 pub struct EmpoweredDual<'a> {
@@ -288,9 +424,8 @@ pub struct EmpoweredDual<'a> {
     pub r: &'a [f64],
     /// Sample features Φ (N×k).
     pub phi: &'a DMatrix<f64>,
-    /// Quadrature-node features, transposed: Gᵀ (k×M), one column per node, so that
-    /// each node's features are contiguous.
-    pub gt: &'a DMatrix<f64>,
+    /// The features at the quadrature nodes (M nodes).
+    pub nodes: &'a NodeFeatures,
     /// Quadrature log-weights (M).
     pub log_w: &'a [f64],
     /// β' = β/s.
@@ -341,7 +476,7 @@ impl EmpoweredDual<'_> {
         if self.k() == 0 {
             return self.log_w.to_vec();
         }
-        let gnu = self.gt.tr_mul(&DVector::from_column_slice(nu));
+        let gnu = self.nodes.dot_nu(nu);
         gnu.iter().zip(self.log_w).map(|(g, lw)| lw - g).collect()
     }
 
@@ -389,8 +524,7 @@ impl EmpoweredDual<'_> {
         let lse_a = softmax_into(&a, &mut w);
         let mean_a: f64 = w.iter().zip(&a).map(|(w, a)| w * a).sum();
         let nu_v = DVector::from_column_slice(nu);
-        let m_nodes = self.gt.ncols();
-        let gt = self.gt.as_slice();
+        let m_nodes = self.nodes.len();
         let (p, lse_b) = nodes.unwrap_or_else(|| {
             let b = self.node_logits(nu);
             let mut p = vec![0.0; m_nodes];
@@ -409,13 +543,7 @@ impl EmpoweredDual<'_> {
         let d_eta = self.epsilon + lse_a - ln_n - mean_a;
         let wv = DVector::from_column_slice(&w);
         let phi_w = self.phi.transpose() * &wv;
-        let mut acc = vec![0.0; k];
-        for &m in &significant {
-            let pm = p[m];
-            for (a, g) in acc.iter_mut().zip(&gt[m * k..(m + 1) * k]) {
-                *a += pm * g;
-            }
-        }
+        let acc = self.nodes.expectation(&p, &significant);
         let g_p = DVector::from_vec(acc);
         let residual = &phi_w - &g_p;
         let mut grad = DVector::zeros(k + 1);
@@ -458,8 +586,9 @@ impl EmpoweredDual<'_> {
                 for (c, &m) in chunk.iter().enumerate() {
                     let sp = (p[m] * scale).sqrt();
                     let dst = &mut block.as_mut_slice()[c * k..(c + 1) * k];
-                    for ((d, g), mean) in dst.iter_mut().zip(&gt[m * k..(m + 1) * k]).zip(gp) {
-                        *d = (g - mean) * sp;
+                    self.nodes.node_into(m, dst);
+                    for (d, mean) in dst.iter_mut().zip(gp) {
+                        *d = (*d - mean) * sp;
                     }
                 }
                 cov.gemm(1.0, &block, &block.transpose(), 1.0);

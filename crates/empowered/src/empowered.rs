@@ -11,7 +11,7 @@ use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
 use crate::algorithm::{sample_population, Batch, SearchAlgorithm, UpdateReport};
-use crate::dual::{solve_reps, EmpoweredDual, SolverOptions};
+use crate::dual::{solve_reps, EmpoweredDual, NodeFeatures, SolverOptions};
 use crate::error::{check_finite, check_len, Error};
 use crate::gaussian::{CovarianceFloor, Gaussian};
 use crate::outcome::{OutcomeSpace, Quadrature, QuadratureConfig, RbfFeatures};
@@ -176,10 +176,11 @@ impl EmpoweredConfig {
     }
 }
 
-/// The feature matrices of one update: Φ (N×k), Gᵀ (k×M), ln w (M), and what was clamped.
+/// The feature matrices of one update: Φ (N×k), the node features (M nodes), ln w (M),
+/// and what was clamped.
 struct FeatureSetup {
     phi: DMatrix<f64>,
-    g: DMatrix<f64>,
+    g: NodeFeatures,
     log_w: Vec<f64>,
     clamped: usize,
     features: Option<RbfFeatures>,
@@ -247,8 +248,8 @@ fn setup_features(
                 )));
             }
             let phi = features.matrix(&inside);
-            let g = quad.feature_matrix_transposed(&features);
-            let log_w = vec![quad.log_weight; g.ncols()];
+            let g = quad.node_features(&features);
+            let log_w = vec![quad.log_weight; g.len()];
             Ok(FeatureSetup {
                 phi,
                 g,
@@ -278,7 +279,7 @@ fn setup_features(
             }
             Ok(FeatureSetup {
                 phi,
-                g: DMatrix::identity(c, c),
+                g: NodeFeatures::Dense(DMatrix::identity(c, c)),
                 log_w: vec![0.0; c],
                 clamped: 0,
                 features: None,
@@ -357,7 +358,7 @@ pub fn empowered_update(
         let dual = EmpoweredDual {
             r: &r,
             phi: &setup.phi,
-            gt: &setup.g,
+            nodes: &setup.g,
             log_w: &setup.log_w,
             beta: beta_s,
             epsilon: config.epsilon,
@@ -374,15 +375,17 @@ pub fn empowered_update(
     } else {
         let w = nalgebra::DVector::from_column_slice(&sol.weights);
         let phi_w = setup.phi.transpose() * &w;
-        let nu = nalgebra::DVector::from_column_slice(&sol.nu);
-        let b: Vec<f64> = (-(setup.g.transpose() * &nu))
+        let b: Vec<f64> = setup
+            .g
+            .dot_nu(&sol.nu)
             .iter()
             .zip(&setup.log_w)
-            .map(|(b, l)| b + l)
+            .map(|(g, l)| l - g)
             .collect();
         let lse = crate::dual::log_sum_exp(&b);
-        let p = nalgebra::DVector::from_iterator(b.len(), b.iter().map(|v| (v - lse).exp()));
-        (phi_w - &setup.g * p).amax()
+        let p: Vec<f64> = b.iter().map(|v| (v - lse).exp()).collect();
+        let g_p = nalgebra::DVector::from_vec(setup.g.expected(&p));
+        (phi_w - g_p).amax()
     };
     report.eta = Some(sol.eta * s);
     report.mu = sol.nu.iter().map(|v| v * config.beta).collect();

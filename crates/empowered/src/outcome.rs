@@ -11,6 +11,7 @@ use rand::seq::index::sample as sample_indices;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::dual::NodeFeatures;
 use crate::error::{check_finite, check_len, Error};
 
 /// A bounded, axis-aligned outcome region.
@@ -359,27 +360,50 @@ impl Quadrature {
         self.feature_matrix_transposed(f).transpose()
     }
 
-    /// The transposed k×M feature matrix (one column per node), the layout the dual uses.
+    /// The node features in the layout [`crate::dual::EmpoweredDual`] evaluates fastest:
+    /// the per-coordinate factors on a 2-D grid, the dense Gᵀ otherwise.
+    pub fn node_features(&self, f: &RbfFeatures) -> NodeFeatures {
+        match self.grid {
+            Some(n) if f.dim() == 2 => {
+                let k = f.len();
+                let mut factors = self.grid_factors(f, n).into_iter();
+                let mut next = || DMatrix::from_vec(k, n, factors.next().unwrap_or_default());
+                let at = next();
+                let bt = next();
+                NodeFeatures::Grid2 { at, bt }
+            }
+            _ => NodeFeatures::Dense(self.feature_matrix_transposed(f)),
+        }
+    }
+
+    /// Per grid coordinate j, the k×n factor matrix (column-major, one column per grid
+    /// value t): `exp(−(x_t^j − c_ij)²/(2w_i²))`.
+    fn grid_factors(&self, f: &RbfFeatures, n: usize) -> Vec<Vec<f64>> {
+        let k = f.len();
+        let d = f.dim();
+        (0..d)
+            .map(|j| {
+                let mut v = vec![0.0; n * k];
+                for t in 0..n {
+                    let x = self.nodes[index_with_coord(t, j, d, n)][j];
+                    for i in 0..k {
+                        let dx = x - f.centers[i][j];
+                        v[t * k + i] = (-dx * dx / (2.0 * f.widths[i] * f.widths[i])).exp();
+                    }
+                }
+                v
+            })
+            .collect()
+    }
+
+    /// The transposed k×M feature matrix (one column per node).
     pub fn feature_matrix_transposed(&self, f: &RbfFeatures) -> DMatrix<f64> {
         let k = f.len();
         let m = self.nodes.len();
         match self.grid {
             Some(n) => {
                 let d = f.dim();
-                // factors[j][t*k + i] = exp(−(x_t^j − c_ij)²/(2w_i²))
-                let factors: Vec<Vec<f64>> = (0..d)
-                    .map(|j| {
-                        let mut v = vec![0.0; n * k];
-                        for t in 0..n {
-                            let x = self.nodes[index_with_coord(t, j, d, n)][j];
-                            for i in 0..k {
-                                let dx = x - f.centers[i][j];
-                                v[t * k + i] = (-dx * dx / (2.0 * f.widths[i] * f.widths[i])).exp();
-                            }
-                        }
-                        v
-                    })
-                    .collect();
+                let factors = self.grid_factors(f, n);
                 let mut g = DMatrix::zeros(k, m);
                 let data = g.as_mut_slice();
                 for (idx, col) in data.chunks_exact_mut(k).enumerate() {

@@ -1,6 +1,8 @@
 //! Finite-difference checks of the duals and the KL guarantee over many random batches.
 
-use empowered::dual::{kl_to_uniform, reps_dual, solve_reps, EmpoweredDual, SolverOptions};
+use empowered::dual::{
+    kl_to_uniform, reps_dual, solve_reps, EmpoweredDual, NodeFeatures, SolverOptions,
+};
 use empowered::nalgebra::DMatrix;
 use empowered::outcome::{BoxRegion, Quadrature, QuadratureConfig, RbfFeatures};
 use empowered::rng::stream;
@@ -10,7 +12,10 @@ use rand::RngExt;
 struct Problem {
     r: Vec<f64>,
     phi: DMatrix<f64>,
-    g: DMatrix<f64>,
+    /// The factorised grid features (the fast path the updates use).
+    g: NodeFeatures,
+    /// The same features as a dense Gᵀ.
+    dense: NodeFeatures,
     log_w: Vec<f64>,
 }
 
@@ -37,12 +42,15 @@ fn problem_in(seed: u64, n: usize, k: usize, xr: (f64, f64), yr: (f64, f64)) -> 
         },
         0,
     );
-    let g = q.feature_matrix(&f).transpose();
+    let g = q.node_features(&f);
+    assert!(matches!(g, NodeFeatures::Grid2 { .. }));
+    let dense = NodeFeatures::Dense(q.feature_matrix(&f).transpose());
     Problem {
         r,
         phi: f.matrix(&outcomes),
-        log_w: vec![q.log_weight; g.ncols()],
+        log_w: vec![q.log_weight; g.len()],
         g,
+        dense,
     }
 }
 
@@ -81,7 +89,7 @@ fn empowered_dual_gradient_and_hessian_match_finite_differences() {
         let dual = EmpoweredDual {
             r: &p.r,
             phi: &p.phi,
-            gt: &p.g,
+            nodes: &p.g,
             log_w: &p.log_w,
             beta,
             epsilon: rng.random_range(0.1..1.0),
@@ -140,7 +148,7 @@ fn every_solution_respects_the_kl_bound() {
         let dual = EmpoweredDual {
             r: &p.r,
             phi: &p.phi,
-            gt: &p.g,
+            nodes: &p.g,
             log_w: &p.log_w,
             beta,
             epsilon: eps,
@@ -171,7 +179,7 @@ fn exact_matching_converges_on_spread_outcomes() {
         let dual = EmpoweredDual {
             r: &p.r,
             phi: &p.phi,
-            gt: &p.g,
+            nodes: &p.g,
             log_w: &p.log_w,
             beta: 1.0,
             epsilon: 0.5,
@@ -216,7 +224,7 @@ fn concentrated_outcomes_match_closely_or_report_the_bound() {
         let dual = EmpoweredDual {
             r: &p.r,
             phi: &p.phi,
-            gt: &p.g,
+            nodes: &p.g,
             log_w: &p.log_w,
             beta: 1.0,
             epsilon: 0.5,
@@ -278,7 +286,7 @@ fn the_opt_in_weight_based_stop_stays_close_to_the_strict_solution() {
         let dual = EmpoweredDual {
             r: &p.r,
             phi: &p.phi,
-            gt: &p.g,
+            nodes: &p.g,
             log_w: &p.log_w,
             beta: 1.0,
             epsilon: 0.5,
@@ -296,5 +304,52 @@ fn the_opt_in_weight_based_stop_stays_close_to_the_strict_solution() {
         // that (1.3e-3 was the largest difference measured on these 20 problems).
         assert!(diff < 2e-3, "trial {trial}: weights differ by {diff}");
         assert!(b.kl <= 0.5 * (1.0 + 1e-9));
+    }
+}
+
+/// The factorised 2-D grid and the dense matrix give the same dual to rounding: values,
+/// gradients, Hessians and solutions.
+#[test]
+fn grid_factorisation_matches_the_dense_features() {
+    let mut rng = stream(21, &[]);
+    for trial in 0..20 {
+        let p = problem(300 + trial, 40, 12);
+        assert_eq!(
+            p.g.to_dense(),
+            match &p.dense {
+                NodeFeatures::Dense(gt) => gt.clone(),
+                _ => unreachable!(),
+            }
+        );
+        let beta = 10f64.powf(rng.random_range(-2.0..1.0));
+        let dual = |nodes| EmpoweredDual {
+            r: &p.r,
+            phi: &p.phi,
+            nodes,
+            log_w: &p.log_w,
+            beta,
+            epsilon: 0.5,
+            l2: 0.0,
+        };
+        let (grid, dense) = (dual(&p.g), dual(&p.dense));
+        let mut x = vec![rng.random_range(-2.0..1.0)];
+        x.extend((0..12).map(|_| rng.random_range(-3.0..3.0)));
+        let (a, b) = (grid.eval(&x, true), dense.eval(&x, true));
+        assert!((a.value - b.value).abs() <= 1e-12 * (1.0 + b.value.abs()));
+        assert!((&a.grad - &b.grad).amax() <= 1e-11 * (1.0 + b.grad.amax()));
+        let (ha, hb) = (a.hessian.unwrap(), b.hessian.unwrap());
+        assert!(
+            (&ha - &hb).amax() <= 1e-10 * (1.0 + hb.amax()),
+            "trial {trial}"
+        );
+        let opts = SolverOptions::default();
+        let (sa, sb) = (grid.solve(1.0, &opts), dense.solve(1.0, &opts));
+        assert_eq!(sa.status, sb.status);
+        for (wa, wb) in sa.weights.iter().zip(&sb.weights) {
+            assert!(
+                (wa - wb).abs() <= 1e-8 * (1.0 + wb),
+                "trial {trial}: {wa} vs {wb}"
+            );
+        }
     }
 }
