@@ -38,8 +38,9 @@ fn softmax_into(xs: &[f64], out: &mut [f64]) -> f64 {
         *o = (x - m).exp();
         s += *o;
     }
+    let inv = 1.0 / s;
     for o in out.iter_mut() {
-        *o /= s;
+        *o *= inv;
     }
     m + s.ln()
 }
@@ -563,35 +564,31 @@ impl EmpoweredDual<'_> {
                 }
             }
             let mut h = (bm.transpose() * &bm) / eta;
-            // Outcome part: β' Cov_p̂(φ) (+ β'λ I) in the ν block, as one k×S·S×k product
-            // over the significant nodes (SIMD gemm).
-            // Cov = Σ_m p_m (g_m − ḡ)(g_m − ḡ)ᵀ over the significant nodes, accumulated
-            // in blocks of 256 nodes (one small reused buffer, SIMD gemm): no large
-            // temporary matrix per evaluation.
-            const BLOCK: usize = 256;
-            let gp = g_p.as_slice();
-            let mut cov = DMatrix::<f64>::zeros(k, k);
-            let mut block = DMatrix::<f64>::zeros(k, BLOCK);
+            // Outcome part: β' Cov_p̂(φ) (+ β'λ I) in the ν block, with
+            // Cov = Σ_m p_m (g_m − ḡ)(g_m − ḡ)ᵀ as one k×S·S×k product (SIMD gemm; the
+            // S×k factor is a strided view of the same buffer, not a copy).
             // The Hessian only shapes the steps (value and gradient are exact), so when p̂
             // is spread over many nodes it is estimated from an evenly strided subset of at
             // most 1024 of them, reweighted; the trust region absorbs the difference.
+            let gp = g_p.as_slice();
             let stride = significant.len().div_ceil(1024).max(1);
             let subset: Vec<usize> = significant.iter().step_by(stride).copied().collect();
             let sub_mass: f64 = subset.iter().map(|&m| p[m]).sum();
             let scale = if sub_mass > 0.0 { 1.0 / sub_mass } else { 1.0 };
-            for chunk in subset.chunks(BLOCK) {
-                if chunk.len() != block.ncols() {
-                    block = DMatrix::zeros(k, chunk.len());
+            let mut centred = vec![0.0; k * subset.len()];
+            for (dst, &m) in centred.chunks_exact_mut(k.max(1)).zip(&subset) {
+                let sp = (p[m] * scale).sqrt();
+                self.nodes.node_into(m, dst);
+                for (d, mean) in dst.iter_mut().zip(gp) {
+                    *d = (*d - mean) * sp;
                 }
-                for (c, &m) in chunk.iter().enumerate() {
-                    let sp = (p[m] * scale).sqrt();
-                    let dst = &mut block.as_mut_slice()[c * k..(c + 1) * k];
-                    self.nodes.node_into(m, dst);
-                    for (d, mean) in dst.iter_mut().zip(gp) {
-                        *d = (*d - mean) * sp;
-                    }
-                }
-                cov.gemm(1.0, &block, &block.transpose(), 1.0);
+            }
+            let mut cov = DMatrix::<f64>::zeros(k, k);
+            if !subset.is_empty() && k > 0 {
+                let s_len = subset.len();
+                let dm = nalgebra::DMatrixView::from_slice(&centred, k, s_len);
+                let dt = nalgebra::DMatrixView::from_slice_with_strides(&centred, s_len, k, k, 1);
+                cov.gemm(1.0, &dm, &dt, 0.0);
             }
             for i in 0..k {
                 for j in 0..k {

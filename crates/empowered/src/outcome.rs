@@ -295,15 +295,26 @@ impl QuadratureConfig {
 }
 
 /// Quadrature nodes with equal weights over a box.
+///
+/// A grid keeps only its per-dimension coordinates: the node features factorise over
+/// them ([`Quadrature::node_features`]), so the M nodes are materialised only on request
+/// ([`Quadrature::nodes`]).
 #[derive(Debug, Clone)]
 pub struct Quadrature {
-    /// Nodes, one outcome-space point each.
-    pub nodes: Vec<Vec<f64>>,
     /// ln(volume / M), the log-weight of each node.
     pub log_weight: f64,
     /// Cell size per dimension for grids (the finest length scale it resolves).
     pub resolution: Vec<f64>,
-    grid: Option<usize>,
+    rule: Rule,
+}
+
+#[derive(Debug, Clone)]
+enum Rule {
+    /// Midpoint tensor grid: the coordinates of each dimension; node index
+    /// Σ_j t_j·n^(d−1−j), the last dimension fastest.
+    Grid(Vec<Vec<f64>>),
+    /// Explicit points (scrambled Sobol).
+    Points(Vec<Vec<f64>>),
 }
 
 impl Quadrature {
@@ -314,23 +325,17 @@ impl Quadrature {
         if d <= 3 {
             let n = config.grid_points_per_dim;
             let m = n.pow(d as u32);
-            let mut nodes = Vec::with_capacity(m);
-            for idx in 0..m {
-                let mut rem = idx;
-                let mut p = vec![0.0; d];
-                // Last dimension varies fastest.
-                for j in (0..d).rev() {
-                    let t = rem % n;
-                    rem /= n;
-                    p[j] = region.lower[j] + (t as f64 + 0.5) * sides[j] / n as f64;
-                }
-                nodes.push(p);
-            }
+            let axes = (0..d)
+                .map(|j| {
+                    (0..n)
+                        .map(|t| region.lower[j] + (t as f64 + 0.5) * sides[j] / n as f64)
+                        .collect()
+                })
+                .collect();
             Quadrature {
                 log_weight: (region.volume() / m as f64).ln(),
                 resolution: sides.iter().map(|s| s / n as f64).collect(),
-                nodes,
-                grid: Some(n),
+                rule: Rule::Grid(axes),
             }
         } else {
             let m = config.sobol_points;
@@ -348,9 +353,40 @@ impl Quadrature {
             Quadrature {
                 log_weight: (region.volume() / m as f64).ln(),
                 resolution: vec![h; d],
-                nodes,
-                grid: None,
+                rule: Rule::Points(nodes),
             }
+        }
+    }
+
+    /// Number of nodes M.
+    pub fn len(&self) -> usize {
+        match &self.rule {
+            Rule::Grid(axes) => axes.iter().map(Vec::len).product(),
+            Rule::Points(p) => p.len(),
+        }
+    }
+
+    /// Whether the rule has no nodes.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The nodes, one outcome-space point each (materialised for a grid).
+    pub fn nodes(&self) -> Vec<Vec<f64>> {
+        match &self.rule {
+            Rule::Grid(axes) => (0..self.len())
+                .map(|idx| {
+                    let mut rem = idx;
+                    let mut p = vec![0.0; axes.len()];
+                    for j in (0..axes.len()).rev() {
+                        let n = axes[j].len();
+                        p[j] = axes[j][rem % n];
+                        rem /= n;
+                    }
+                    p
+                })
+                .collect(),
+            Rule::Points(p) => p.clone(),
         }
     }
 
@@ -362,11 +398,16 @@ impl Quadrature {
 
     /// The node features in the layout [`crate::dual::EmpoweredDual`] evaluates fastest:
     /// the per-coordinate factors on a 2-D grid, the dense Gᵀ otherwise.
+    ///
+    /// # Panics
+    ///
+    /// If the features' dimension is not the region's.
     pub fn node_features(&self, f: &RbfFeatures) -> NodeFeatures {
-        match self.grid {
-            Some(n) if f.dim() == 2 => {
+        match &self.rule {
+            Rule::Grid(axes) if f.dim() == 2 => {
                 let k = f.len();
-                let mut factors = self.grid_factors(f, n).into_iter();
+                let n = axes[0].len();
+                let mut factors = self.grid_factors(f, axes).into_iter();
                 let mut next = || DMatrix::from_vec(k, n, factors.next().unwrap_or_default());
                 let at = next();
                 let bt = next();
@@ -378,14 +419,14 @@ impl Quadrature {
 
     /// Per grid coordinate j, the k×n factor matrix (column-major, one column per grid
     /// value t): `exp(−(x_t^j − c_ij)²/(2w_i²))`.
-    fn grid_factors(&self, f: &RbfFeatures, n: usize) -> Vec<Vec<f64>> {
+    fn grid_factors(&self, f: &RbfFeatures, axes: &[Vec<f64>]) -> Vec<Vec<f64>> {
         let k = f.len();
-        let d = f.dim();
-        (0..d)
-            .map(|j| {
+        axes.iter()
+            .enumerate()
+            .map(|(j, axis)| {
+                let n = axis.len();
                 let mut v = vec![0.0; n * k];
-                for t in 0..n {
-                    let x = self.nodes[index_with_coord(t, j, d, n)][j];
+                for (t, &x) in axis.iter().enumerate() {
                     for i in 0..k {
                         let dx = x - f.centers[i][j];
                         v[t * k + i] = (-dx * dx / (2.0 * f.widths[i] * f.widths[i])).exp();
@@ -397,13 +438,18 @@ impl Quadrature {
     }
 
     /// The transposed k×M feature matrix (one column per node).
+    ///
+    /// # Panics
+    ///
+    /// If the features' dimension is not the region's.
     pub fn feature_matrix_transposed(&self, f: &RbfFeatures) -> DMatrix<f64> {
         let k = f.len();
-        let m = self.nodes.len();
-        match self.grid {
-            Some(n) => {
+        let m = self.len();
+        match &self.rule {
+            Rule::Grid(axes) => {
                 let d = f.dim();
-                let factors = self.grid_factors(f, n);
+                let n = axes[0].len();
+                let factors = self.grid_factors(f, axes);
                 let mut g = DMatrix::zeros(k, m);
                 let data = g.as_mut_slice();
                 for (idx, col) in data.chunks_exact_mut(k).enumerate() {
@@ -422,15 +468,9 @@ impl Quadrature {
                 }
                 g
             }
-            None => f.matrix(&self.nodes).transpose(),
+            Rule::Points(p) => f.matrix(p).transpose(),
         }
     }
-}
-
-/// The flat index of the grid node whose coordinate `j` is the `t`-th value and whose
-/// other coordinates are the first.
-fn index_with_coord(t: usize, j: usize, d: usize, n: usize) -> usize {
-    t * n.pow((d - 1 - j) as u32)
 }
 
 /// The outcome space an Empowered Skills update works on.
@@ -477,7 +517,7 @@ mod tests {
             let centers: Vec<Vec<f64>> = (0..4).map(|i| vec![0.3 * i as f64 - 0.5; d]).collect();
             let f = RbfFeatures::new(centers, vec![0.4, 0.7, 1.1, 0.2]).unwrap();
             let fast = q.feature_matrix(&f);
-            let slow = f.matrix(&q.nodes);
+            let slow = f.matrix(&q.nodes());
             assert_relative_eq!(fast, slow, epsilon = 1e-14);
         }
     }
