@@ -372,6 +372,35 @@ fn the_example_file_runs_and_is_quoted_in_the_docs() {
     }
 }
 
+/// The table-tennis example runs through `empowered run`; its final samples carry the
+/// landing outcome inside the opponent's half, and its rewards are the task's.
+#[test]
+fn the_table_tennis_example_runs() {
+    let path = repo_root().join("examples/table-tennis-small.toml");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("results");
+    assert_ok(&run(&path, &out, &[]));
+    let summary: Value = serde_json::from_slice(&read(&out.join("summary.json"))).unwrap();
+    let labels: Vec<&str> = summary
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["label"].as_str().unwrap())
+        .collect();
+    assert_eq!(labels, ["REPS", "ES beta=1"]);
+    let trial: Value =
+        serde_json::from_slice(&read(&out.join("trials/es_beta_1/trial-1.json"))).unwrap();
+    let samples = trial["final_samples"].as_array().unwrap();
+    assert_eq!(samples.len(), 10);
+    for s in samples {
+        let o = s["outcome"].as_array().unwrap();
+        let (x, y) = (o[0].as_f64().unwrap(), o[1].as_f64().unwrap());
+        assert!(x.abs() <= 0.7625 && (0.0..=1.37).contains(&y), "{x} {y}");
+        let r = s["reward"].as_f64().unwrap();
+        assert!(r <= 20.0 && r.is_finite(), "{r}");
+    }
+}
+
 /// Pinned centres of the wrong dimension (reaching outcomes are 2-D).
 const WRONG_CENTRES: &str = r#"
 name = "pin"
