@@ -344,6 +344,17 @@ fn an_unwritable_results_folder_fails_cleanly() {
     assert_eq!(read(&file), b"not a folder");
 }
 
+/// The setting labels in a run's `summary.json`, in order.
+fn summary_labels(out: &Path) -> Vec<String> {
+    let summary: Value = serde_json::from_slice(&read(&out.join("summary.json"))).unwrap();
+    summary
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["label"].as_str().unwrap().to_string())
+        .collect()
+}
+
 #[test]
 fn the_example_file_runs_and_is_quoted_in_the_docs() {
     let path = repo_root().join("examples/reaching-small.toml");
@@ -356,14 +367,10 @@ fn the_example_file_runs_and_is_quoted_in_the_docs() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("results");
     assert_ok(&run(&path, &out, &[]));
-    let summary: Value = serde_json::from_slice(&read(&out.join("summary.json"))).unwrap();
-    let labels: Vec<&str> = summary
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|r| r["label"].as_str().unwrap())
-        .collect();
-    assert_eq!(labels, ["REPS", "ES beta=1e4", "MORE", "CMA-ES"]);
+    assert_eq!(
+        summary_labels(&out),
+        ["REPS", "ES beta=1e4", "MORE", "CMA-ES"]
+    );
     for slug in ["reps", "es_beta_1e4", "more", "cma-es"] {
         for k in 0..2 {
             assert!(out.join(format!("trials/{slug}/trial-{k}.json")).is_file());
@@ -380,14 +387,7 @@ fn the_table_tennis_example_runs() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("results");
     assert_ok(&run(&path, &out, &[]));
-    let summary: Value = serde_json::from_slice(&read(&out.join("summary.json"))).unwrap();
-    let labels: Vec<&str> = summary
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|r| r["label"].as_str().unwrap())
-        .collect();
-    assert_eq!(labels, ["REPS", "ES beta=1"]);
+    assert_eq!(summary_labels(&out), ["REPS", "ES beta=1"]);
     let trial: Value =
         serde_json::from_slice(&read(&out.join("trials/es_beta_1/trial-1.json"))).unwrap();
     let samples = trial["final_samples"].as_array().unwrap();
