@@ -283,6 +283,24 @@ pub fn solve_reps(r: &[f64], epsilon: f64, opts: &SolverOptions) -> DualSolution
 }
 
 /// The RBF features at the quadrature nodes, in the layout the dual evaluates fastest.
+///
+/// ```
+/// use empowered::dual::NodeFeatures;
+/// use empowered::outcome::{BoxRegion, Quadrature, QuadratureConfig, RbfFeatures};
+///
+/// let region = BoxRegion::new(vec![-1.0, -1.0], vec![1.0, 1.0]).unwrap();
+/// let quad = Quadrature::for_region(&region, &QuadratureConfig::default(), 0);
+/// let f = RbfFeatures::new(vec![vec![0.0, 0.5], vec![-0.3, 0.1]], vec![0.2, 0.4]).unwrap();
+/// let nodes = quad.node_features(&f); // a 64×64 grid factorises
+/// assert!(matches!(nodes, NodeFeatures::Grid2 { .. }));
+/// assert_eq!((nodes.k(), nodes.len()), (2, 4096));
+/// let dense = quad.feature_matrix_transposed(&f);
+/// assert!((nodes.to_dense() - &dense).amax() < 1e-15);
+/// let nu = [1.0, -2.0];
+/// let fast = nodes.dot_nu(&nu);
+/// let slow = dense.tr_mul(&empowered::nalgebra::DVector::from_column_slice(&nu));
+/// assert!(fast.iter().zip(slow.iter()).all(|(a, b)| (a - b).abs() < 1e-13));
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 pub enum NodeFeatures {
     /// Gᵀ (k×M): one column of k features per node.
@@ -419,7 +437,7 @@ impl NodeFeatures {
 }
 
 /// The Empowered Skills dual on samples: features Φ (N×k) of the sample outcomes, the
-/// quadrature rule (Gᵀ: k×M, ln w: M) and the standardised rewards.
+/// quadrature rule (node features G for M nodes, ln w: M) and the standardised rewards.
 pub struct EmpoweredDual<'a> {
     /// Standardised rewards r'.
     pub r: &'a [f64],
