@@ -121,7 +121,7 @@ pub struct UpdateReport {
     pub gaussian_kl: f64,
     /// The KL bound ε (NaN-free: 0 when the algorithm has none).
     pub epsilon: f64,
-    /// ‖Σ w̃_i φ(o_i) − E_p̂[φ]‖_∞, the feature-matching residual (Empowered Skills).
+    /// ‖Σ w̃_i φ(o_i) − E_p̂\[φ\]‖_∞, the feature-matching residual (Empowered Skills).
     pub feature_residual: Option<f64>,
     /// The matching mode that ran: `"exact"` or `"l2(λ)"`.
     pub matching: Option<String>,

@@ -110,7 +110,7 @@ pub struct DualSolution {
     pub weights: Vec<f64>,
     /// KL(w ‖ uniform).
     pub kl: f64,
-    /// ‖Φᵀw − E_p̂[φ]‖_∞ (0 for REPS).
+    /// ‖Φᵀw − E_p̂\[φ\]‖_∞ (0 for REPS).
     pub feature_residual: f64,
     /// Newton iterations (plus bisection steps, if any).
     pub iterations: usize,
@@ -391,7 +391,7 @@ impl NodeFeatures {
         }
     }
 
-    /// E_p[φ] = Σ_m p_m G_m over all nodes (length k).
+    /// E_p\[φ\] = Σ_m p_m G_m over all nodes (length k).
     pub fn expected(&self, p: &[f64]) -> Vec<f64> {
         let all: Vec<usize> = (0..self.len()).collect();
         self.expectation(p, &all)
@@ -467,7 +467,7 @@ pub struct DualEval {
     pub weights: Vec<f64>,
     /// ∂g/∂η (not ln η).
     pub d_eta: f64,
-    /// Φᵀw − E_p̂[φ].
+    /// Φᵀw − E_p̂\[φ\].
     pub residual: DVector<f64>,
 }
 

@@ -48,7 +48,7 @@ impl Default for FeatureConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum Matching {
-    /// Exact matching Σ w̃_i φ(o_i) = E_p̂[φ] (thesis).
+    /// Exact matching Σ w̃_i φ(o_i) = E_p̂\[φ\] (thesis).
     #[default]
     Exact,
     /// Adds β'·λ/2·‖ν‖² to the dual: soft constraints with penalty 1/λ.
