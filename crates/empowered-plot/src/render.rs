@@ -24,7 +24,49 @@ pub struct Written {
 
 pub(crate) type DrawResult<DB> =
     Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
-pub(crate) type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+pub(crate) type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<Axis, Axis>>;
+
+/// An f64 axis with tick positions of our own ([`nice_ticks`]): plotters' generator drops
+/// the last tick when its running sum overshoots by a rounding error. (plotters'
+/// `WithKeyPoints` would do, but offers no label formatter for f64 axes.)
+pub(crate) struct Axis {
+    inner: RangedCoordf64,
+    ticks: Vec<f64>,
+    light: Vec<f64>,
+}
+
+impl Axis {
+    fn new(r: [f64; 2], max_ticks: usize) -> Self {
+        let ticks = nice_ticks(r, max_ticks);
+        let light = light_ticks(&ticks, r);
+        Axis {
+            inner: (r[0]..r[1]).into(),
+            ticks,
+            light,
+        }
+    }
+}
+
+impl Ranged for Axis {
+    type FormatOption = plotters::coord::ranged1d::DefaultFormatting;
+    type ValueType = f64;
+
+    fn map(&self, value: &f64, limit: (i32, i32)) -> i32 {
+        self.inner.map(value, limit)
+    }
+
+    fn key_points<Hint: plotters::coord::ranged1d::KeyPointHint>(&self, hint: Hint) -> Vec<f64> {
+        if hint.weight().allow_light_points() {
+            self.light.clone()
+        } else {
+            self.ticks.clone()
+        }
+    }
+
+    fn range(&self) -> std::ops::Range<f64> {
+        self.inner.range()
+    }
+}
 
 /// A validated figure that can draw itself on any backend.
 pub(crate) trait Scene {
@@ -485,7 +527,7 @@ pub(crate) fn panel_chart<'a, DB: DrawingBackend>(
         if axes.mesh {
             b.x_label_area_size(X_LABEL_AREA).y_label_area_size(y_area);
         }
-        b.build_cartesian_2d(x[0]..x[1], y[0]..y[1])
+        b.build_cartesian_2d(Axis::new(x, 7), Axis::new(y, axes.y_labels.unwrap_or(7)))
     };
     let (mut x, mut y) = (axes.x, axes.y);
     if axes.equal_aspect {
@@ -536,6 +578,56 @@ pub(crate) fn panel_chart<'a, DB: DrawingBackend>(
         ))?;
     }
     Ok(chart)
+}
+
+/// At most `max` evenly spaced ticks at multiples of 1, 2 or 5 × 10^e inside `r` (the
+/// finest such step that fits), each computed as an integer multiple of the step, so none
+/// is lost to accumulated rounding.
+pub(crate) fn nice_ticks(r: [f64; 2], max: usize) -> Vec<f64> {
+    let [lo, hi] = r;
+    let span = hi - lo;
+    if max == 0 || !(span.is_finite() && span > 0.0) {
+        return Vec::new();
+    }
+    let mut e = (span / max as f64).log10().floor() as i32 - 1;
+    loop {
+        for m in [1i64, 2, 5] {
+            // step = m·10^e, kept as an exact integer over a power of ten for e < 0.
+            let (num, den) = if e >= 0 {
+                (m as f64 * 10f64.powi(e), 1.0)
+            } else {
+                (m as f64, 10f64.powi(-e))
+            };
+            let step = num / den;
+            if !(step.is_finite() && step > 0.0) {
+                return Vec::new();
+            }
+            let k0 = (lo / step - 1e-9).ceil();
+            let k1 = (hi / step + 1e-9).floor();
+            if !(k0.is_finite() && k1.is_finite()) {
+                return Vec::new();
+            }
+            if k1 - k0 + 1.0 <= max as f64 {
+                return (k0 as i64..=k1 as i64)
+                    .map(|k| (k as f64 * num / den).clamp(lo, hi))
+                    .collect();
+            }
+        }
+        e += 1;
+    }
+}
+
+/// One light grid line halfway between neighbouring ticks (and beyond the end ticks,
+/// where that is inside `r`).
+fn light_ticks(ticks: &[f64], r: [f64; 2]) -> Vec<f64> {
+    let Some(step) = ticks.get(1).zip(ticks.first()).map(|(b, a)| b - a) else {
+        return Vec::new();
+    };
+    let first = ticks[0] - 0.5 * step;
+    (0..=ticks.len())
+        .map(|i| first + i as f64 * step)
+        .filter(|v| *v > r[0] && *v < r[1])
+        .collect()
 }
 
 /// A short tick label: plain for moderate magnitudes, scientific otherwise.
@@ -641,6 +733,43 @@ pub(crate) fn draw_points<DB: DrawingBackend>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn nice_ticks_keep_the_last_tick() {
+        // Figure 5.8's speed axis: plotters' own generator lost 6.2.
+        let t = nice_ticks([4.82, 6.34], 7);
+        assert_eq!(t, vec![5.0, 5.2, 5.4, 5.6, 5.8, 6.0, 6.2]);
+        assert_eq!(
+            nice_ticks([0.0, 1.0], 7),
+            vec![0.0, 0.2, 0.4, 0.6, 0.8, 1.0]
+        );
+        assert_eq!(nice_ticks([-0.6, 4.6], 5), vec![0.0, 1.0, 2.0, 3.0, 4.0]);
+        assert_eq!(nice_ticks([-3.2e6, 0.0], 4), vec![-3e6, -2e6, -1e6, 0.0]);
+        assert_eq!(
+            nice_ticks([1.0, 100.0], 7),
+            vec![20.0, 40.0, 60.0, 80.0, 100.0]
+        );
+        for (lo, hi) in [
+            (-1e-9, 3e-9),
+            (0.1, 0.7),
+            (-37.0, 1.0),
+            (1e5, 1.7e5),
+            (0.3, 0.31),
+        ] {
+            for max in 2..=9 {
+                let t = nice_ticks([lo, hi], max);
+                assert!(!t.is_empty() && t.len() <= max, "{lo} {hi} {max}: {t:?}");
+                assert!(t.iter().all(|v| *v >= lo && *v <= hi), "{t:?}");
+                assert!(t.windows(2).all(|w| w[1] > w[0]));
+            }
+        }
+        assert!(nice_ticks([1.0, 1.0], 7).is_empty());
+        let huge = nice_ticks([-f64::MAX, f64::MAX], 7);
+        assert!(huge.iter().all(|v| v.is_finite()), "{huge:?}");
+        assert!(nice_ticks([0.0, 1.0], 0).is_empty());
+        let light = light_ticks(&[0.0, 1.0, 2.0], [-0.6, 2.2]);
+        assert_eq!(light, vec![-0.5, 0.5, 1.5]);
+    }
 
     #[test]
     fn stems_get_suffixes_appended() {
