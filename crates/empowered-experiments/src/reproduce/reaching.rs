@@ -14,6 +14,10 @@
 //! same range here, one decade below the thesis's 100 / 1,000 / 10,000. Below β ≈ 30 the
 //! trial-to-trial spread (±3–4 nats) is larger than the effect of β.
 //!
+//! Both claim checks also pass with seeds 1 and 2 (5 trials, without the baselines):
+//! outcome entropies −8.5 → −3.2 → −0.6 and −8.4 → −3.2 → −0.7 nats against REPS's −16.5
+//! and −16.0, and the middle β keeps 99.96 % and 99.95 % of REPS's reward improvement.
+//!
 //! The baselines: MORE runs with ε = 0.5 like the others and its default entropy
 //! schedule (γ = 0.99, h₀ = −75); CMA-ES starts from the initial policy's mean with
 //! σ₀ = 0.3 in units of the initial standard deviations (better than 0.1 or 1 in the
