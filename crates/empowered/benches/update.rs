@@ -1,5 +1,6 @@
 //! One REPS and one Empowered Skills update at the reference size:
-//! N = 50 samples, 30 parameters, k = 20 RBF features, 2-D outcomes, a 64×64 grid.
+//! N = 50 samples, 30 parameters, k = 20 RBF features, 2-D outcomes, a 64×64 grid; and
+//! the same with 3-D outcomes on the default 64³ grid.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use empowered::outcome::{BoxRegion, OutcomeSpace};
@@ -51,6 +52,20 @@ fn bench(c: &mut Criterion) {
     c.bench_function("empowered_update_n50_d30_k20_grid64x64", |bch| {
         bch.iter(|| empowered_update(&q, &b, &cfg, &space, 0).unwrap())
     });
+    // Three outcome dimensions: the default 64³ grid (262,144 nodes).
+    let outcomes3: Vec<Vec<f64>> = outcomes
+        .iter()
+        .zip(&thetas)
+        .map(|(o, t)| vec![o[0], o[1], (t[2] * 0.5).tanh()])
+        .collect();
+    let space3 = OutcomeSpace::Continuous(BoxRegion::new(vec![-1.0; 3], vec![1.0; 3]).unwrap());
+    let b3 = Batch::with_outcomes(&thetas, &rewards, &outcomes3);
+    let mut group = c.benchmark_group("empowered_3d");
+    group.sample_size(10);
+    group.bench_function("empowered_update_n50_d30_k20_grid64x64x64", |bch| {
+        bch.iter(|| empowered_update(&q, &b3, &cfg, &space3, 0).unwrap())
+    });
+    group.finish();
     let rcfg = RepsConfig::default();
     let rb = Batch::new(&thetas, &rewards);
     c.bench_function("reps_update_n50_d30", |bch| {

@@ -397,21 +397,22 @@ impl Quadrature {
     }
 
     /// The node features in the layout [`crate::dual::EmpoweredDual`] evaluates fastest:
-    /// the per-coordinate factors on a 2-D grid, the dense Gᵀ otherwise.
+    /// the per-coordinate factors on a 2-D or 3-D grid, the dense Gᵀ otherwise.
     ///
     /// # Panics
     ///
     /// If the features' dimension is not the region's.
     pub fn node_features(&self, f: &RbfFeatures) -> NodeFeatures {
         match &self.rule {
-            Rule::Grid(axes) if f.dim() == 2 => {
+            Rule::Grid(axes) if (2..=3).contains(&f.dim()) => {
                 let k = f.len();
-                let n = axes[0].len();
-                let mut factors = self.grid_factors(f, axes).into_iter();
-                let mut next = || DMatrix::from_vec(k, n, factors.next().unwrap_or_default());
-                let at = next();
-                let bt = next();
-                NodeFeatures::Grid2 { at, bt }
+                let factors = self
+                    .grid_factors(f, axes)
+                    .into_iter()
+                    .zip(axes)
+                    .map(|(v, axis)| DMatrix::from_vec(k, axis.len(), v))
+                    .collect();
+                NodeFeatures::Grid { factors }
             }
             _ => NodeFeatures::Dense(self.feature_matrix_transposed(f)),
         }

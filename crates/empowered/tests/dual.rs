@@ -43,7 +43,7 @@ fn problem_in(seed: u64, n: usize, k: usize, xr: (f64, f64), yr: (f64, f64)) -> 
         0,
     );
     let g = q.node_features(&f);
-    assert!(matches!(g, NodeFeatures::Grid2 { .. }));
+    assert!(matches!(g, NodeFeatures::Grid { .. }));
     let dense = NodeFeatures::Dense(q.feature_matrix(&f).transpose());
     Problem {
         r,
@@ -352,4 +352,89 @@ fn grid_factorisation_matches_the_dense_features() {
             );
         }
     }
+}
+
+/// The same on a 3-D grid of 9³ nodes, where the factorised path multiplies three factors
+/// per node and loops over the blocks of the leading coordinate.
+#[test]
+fn three_dimensional_grid_factorisation_matches_the_dense_features() {
+    let mut rng = stream(31, &[]);
+    let region = BoxRegion::new(vec![-1.0, 0.0, 2.0], vec![1.0, 0.5, 5.0]).unwrap();
+    let q = Quadrature::for_region(
+        &region,
+        &QuadratureConfig {
+            grid_points_per_dim: 9,
+            ..Default::default()
+        },
+        0,
+    );
+    for trial in 0..10 {
+        let n = 30;
+        let outcomes: Vec<Vec<f64>> = (0..n)
+            .map(|_| {
+                vec![
+                    rng.random_range(-0.8..0.6),
+                    rng.random_range(0.1..0.4),
+                    rng.random_range(2.5..4.0),
+                ]
+            })
+            .collect();
+        let raw: Vec<f64> = (0..n).map(|_| -rng.random_range(0.0..10.0f64)).collect();
+        let (r, _) = standardize(&raw);
+        let f = RbfFeatures::from_outcomes(&outcomes, 7, 0.1, &mut rng).unwrap();
+        let grid = q.node_features(&f);
+        assert!(matches!(&grid, NodeFeatures::Grid { factors } if factors.len() == 3));
+        let dense_gt = q.feature_matrix_transposed(&f);
+        assert!((grid.to_dense() - &dense_gt).amax() < 1e-15);
+        let dense = NodeFeatures::Dense(dense_gt);
+        let phi = f.matrix(&outcomes);
+        let log_w = vec![q.log_weight; grid.len()];
+        let beta = 10f64.powf(rng.random_range(-2.0..0.5));
+        let dual = |nodes| EmpoweredDual {
+            r: &r,
+            phi: &phi,
+            nodes,
+            log_w: &log_w,
+            beta,
+            epsilon: 0.5,
+            l2: 0.0,
+        };
+        let (a, b) = (dual(&grid), dual(&dense));
+        let mut x = vec![rng.random_range(-2.0..1.0)];
+        x.extend((0..f.len()).map(|_| rng.random_range(-3.0..3.0)));
+        let (ea, eb) = (a.eval(&x, true), b.eval(&x, true));
+        assert!((ea.value - eb.value).abs() <= 1e-12 * (1.0 + eb.value.abs()));
+        assert!((&ea.grad - &eb.grad).amax() <= 1e-11 * (1.0 + eb.grad.amax()));
+        let (ha, hb) = (ea.hessian.unwrap(), eb.hessian.unwrap());
+        assert!(
+            (&ha - &hb).amax() <= 1e-10 * (1.0 + hb.amax()),
+            "trial {trial}"
+        );
+        let opts = SolverOptions::default();
+        let (sa, sb) = (a.solve(1.0, &opts), b.solve(1.0, &opts));
+        assert_eq!(sa.status, sb.status);
+        for (wa, wb) in sa.weights.iter().zip(&sb.weights) {
+            assert!(
+                (wa - wb).abs() <= 1e-8 * (1.0 + wb),
+                "trial {trial}: {wa} vs {wb}"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_grid_needs_two_or_three_matching_factors() {
+    let f = |k, n| DMatrix::<f64>::from_element(k, n, 0.5);
+    assert!(NodeFeatures::grid(vec![f(3, 4), f(3, 5)]).is_ok());
+    assert!(NodeFeatures::grid(vec![f(3, 4), f(3, 5), f(3, 2)]).is_ok());
+    assert!(NodeFeatures::grid(vec![f(3, 4)]).is_err());
+    assert!(NodeFeatures::grid(vec![f(3, 4), f(2, 5)]).is_err());
+    let g = NodeFeatures::grid(vec![f(3, 4), f(3, 5), f(3, 2)]).unwrap();
+    assert_eq!((g.k(), g.len()), (3, 40));
+    assert!(g
+        .dot_nu(&[1.0, 1.0, 1.0])
+        .iter()
+        .all(|v| (v - 0.375).abs() < 1e-15));
+    let p = vec![1.0 / 40.0; 40];
+    assert!(g.expected(&p).iter().all(|v| (v - 0.125).abs() < 1e-15));
 }
