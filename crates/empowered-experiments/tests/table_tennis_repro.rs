@@ -50,7 +50,8 @@ fn tiny_reproduction_writes_tables_and_figures() {
         "Failure reasons of the final policies (experiment 2)",
         "# Claim checks",
         "MORE ε = 0.05",
-        "| β=1 |",
+        "| β=0.5 |",
+        "| β=3 |",
     ] {
         assert!(table.contains(needle), "table lacks {needle:?}:\n{table}");
     }
