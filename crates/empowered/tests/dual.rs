@@ -331,26 +331,31 @@ fn grid_factorisation_matches_the_dense_features() {
             epsilon: 0.5,
             l2: 0.0,
         };
-        let (grid, dense) = (dual(&p.g), dual(&p.dense));
         let mut x = vec![rng.random_range(-2.0..1.0)];
         x.extend((0..12).map(|_| rng.random_range(-3.0..3.0)));
-        let (a, b) = (grid.eval(&x, true), dense.eval(&x, true));
-        assert!((a.value - b.value).abs() <= 1e-12 * (1.0 + b.value.abs()));
-        assert!((&a.grad - &b.grad).amax() <= 1e-11 * (1.0 + b.grad.amax()));
-        let (ha, hb) = (a.hessian.unwrap(), b.hessian.unwrap());
+        assert_same_dual(&dual(&p.g), &dual(&p.dense), &x, trial);
+    }
+}
+
+/// Two duals that differ only in the layout of their node features agree in value,
+/// gradient and Hessian at `x`, and in their solutions.
+fn assert_same_dual(a: &EmpoweredDual<'_>, b: &EmpoweredDual<'_>, x: &[f64], trial: u64) {
+    let (ea, eb) = (a.eval(x, true), b.eval(x, true));
+    assert!((ea.value - eb.value).abs() <= 1e-12 * (1.0 + eb.value.abs()));
+    assert!((&ea.grad - &eb.grad).amax() <= 1e-11 * (1.0 + eb.grad.amax()));
+    let (ha, hb) = (ea.hessian.unwrap(), eb.hessian.unwrap());
+    assert!(
+        (&ha - &hb).amax() <= 1e-10 * (1.0 + hb.amax()),
+        "trial {trial}"
+    );
+    let opts = SolverOptions::default();
+    let (sa, sb) = (a.solve(1.0, &opts), b.solve(1.0, &opts));
+    assert_eq!(sa.status, sb.status);
+    for (wa, wb) in sa.weights.iter().zip(&sb.weights) {
         assert!(
-            (&ha - &hb).amax() <= 1e-10 * (1.0 + hb.amax()),
-            "trial {trial}"
+            (wa - wb).abs() <= 1e-8 * (1.0 + wb),
+            "trial {trial}: {wa} vs {wb}"
         );
-        let opts = SolverOptions::default();
-        let (sa, sb) = (grid.solve(1.0, &opts), dense.solve(1.0, &opts));
-        assert_eq!(sa.status, sb.status);
-        for (wa, wb) in sa.weights.iter().zip(&sb.weights) {
-            assert!(
-                (wa - wb).abs() <= 1e-8 * (1.0 + wb),
-                "trial {trial}: {wa} vs {wb}"
-            );
-        }
     }
 }
 
@@ -399,26 +404,9 @@ fn three_dimensional_grid_factorisation_matches_the_dense_features() {
             epsilon: 0.5,
             l2: 0.0,
         };
-        let (a, b) = (dual(&grid), dual(&dense));
         let mut x = vec![rng.random_range(-2.0..1.0)];
         x.extend((0..f.len()).map(|_| rng.random_range(-3.0..3.0)));
-        let (ea, eb) = (a.eval(&x, true), b.eval(&x, true));
-        assert!((ea.value - eb.value).abs() <= 1e-12 * (1.0 + eb.value.abs()));
-        assert!((&ea.grad - &eb.grad).amax() <= 1e-11 * (1.0 + eb.grad.amax()));
-        let (ha, hb) = (ea.hessian.unwrap(), eb.hessian.unwrap());
-        assert!(
-            (&ha - &hb).amax() <= 1e-10 * (1.0 + hb.amax()),
-            "trial {trial}"
-        );
-        let opts = SolverOptions::default();
-        let (sa, sb) = (a.solve(1.0, &opts), b.solve(1.0, &opts));
-        assert_eq!(sa.status, sb.status);
-        for (wa, wb) in sa.weights.iter().zip(&sb.weights) {
-            assert!(
-                (wa - wb).abs() <= 1e-8 * (1.0 + wb),
-                "trial {trial}: {wa} vs {wb}"
-            );
-        }
+        assert_same_dual(&dual(&grid), &dual(&dense), &x, trial);
     }
 }
 
