@@ -83,6 +83,9 @@ pub struct SettingSummary {
     /// Mean number of eigen-directions the floor raised per update.
     #[serde(default)]
     pub floor_directions: f64,
+    /// Fraction of updates whose dual was solved again on a refined grid.
+    #[serde(default)]
+    pub refined_fraction: f64,
 }
 
 impl SettingSummary {
@@ -102,10 +105,19 @@ impl SettingSummary {
         }
         let mut v: Vec<(&String, &usize)> = self.solver_statuses.iter().collect();
         v.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
-        v.iter()
+        let line = v
+            .iter()
             .map(|(k, n)| format!("{k} {:.0} %", 100.0 * **n as f64 / total as f64))
             .collect::<Vec<_>>()
-            .join(", ")
+            .join(", ");
+        if self.refined_fraction > 0.0 {
+            format!(
+                "{line} ({:.0} % after re-solving on a grid refined around the outcomes)",
+                100.0 * self.refined_fraction
+            )
+        } else {
+            line
+        }
     }
 }
 
@@ -151,7 +163,7 @@ fn summarize<Tr>(label: &str, trials: &[TrialResult<Tr>]) -> SettingSummary {
         }
     }
     let mut solver_statuses = std::collections::BTreeMap::new();
-    let (mut updates, mut floored, mut directions) = (0usize, 0usize, 0usize);
+    let (mut updates, mut floored, mut directions, mut refined) = (0usize, 0usize, 0usize, 0usize);
     for t in trials {
         for r in &t.records {
             if let Some(st) = &r.solver_status {
@@ -159,6 +171,7 @@ fn summarize<Tr>(label: &str, trials: &[TrialResult<Tr>]) -> SettingSummary {
                 updates += 1;
                 floored += usize::from(r.covariance_floor_applied);
                 directions += r.covariance_floor_directions;
+                refined += usize::from(r.quadrature_refined);
             }
         }
     }
@@ -180,6 +193,7 @@ fn summarize<Tr>(label: &str, trials: &[TrialResult<Tr>]) -> SettingSummary {
         solver_statuses,
         floor_fraction: per_update(floored),
         floor_directions: per_update(directions),
+        refined_fraction: per_update(refined),
     }
 }
 

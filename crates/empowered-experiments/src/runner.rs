@@ -57,6 +57,9 @@ pub struct IterationRecord {
     /// How many eigen-directions of the fit the floor raised to κ·Σ₀.
     #[serde(default)]
     pub covariance_floor_directions: usize,
+    /// Whether the dual was solved again on a grid refined around the outcomes.
+    #[serde(default)]
+    pub quadrature_refined: bool,
     /// Failed rollouts of the batch, by reason.
     pub failures: BTreeMap<String, usize>,
 }
@@ -299,6 +302,7 @@ fn batch_metrics(policy: &Gaussian, ev: &Evaluated, iteration: usize) -> Iterati
         clamped_outcomes: 0,
         covariance_floor_applied: false,
         covariance_floor_directions: 0,
+        quadrature_refined: false,
         failures: ev.failures.clone(),
     }
 }
@@ -337,6 +341,7 @@ pub fn run_trial<T: Task>(
         rec.solver_iterations = report.solver_iterations;
         rec.covariance_floor_applied = report.covariance_floor_applied;
         rec.covariance_floor_directions = report.covariance_floor_directions;
+        rec.quadrature_refined = report.quadrature_refined;
         observer.on_iteration(&label, trial, &rec);
         records.push(rec);
     }

@@ -141,6 +141,11 @@ pub struct UpdateReport {
     /// (see [`CovarianceFloor`](crate::CovarianceFloor)).
     #[serde(default)]
     pub covariance_floor_directions: usize,
+    /// Whether the dual was solved on a grid refined around the outcomes, after it did not
+    /// converge on the configured grid (Empowered Skills; see
+    /// [`QuadratureConfig::refine`](crate::QuadratureConfig::refine)).
+    #[serde(default)]
+    pub quadrature_refined: bool,
     /// Effective sample size 1/Σw̃² of the weights.
     pub effective_sample_size: Option<f64>,
     /// The normalised sample weights (sum 1), when the algorithm reweights samples.
@@ -174,6 +179,7 @@ impl UpdateReport {
             entropy_after: entropy_before,
             covariance_floor_applied: false,
             covariance_floor_directions: 0,
+            quadrature_refined: false,
             effective_sample_size: None,
             weights: Vec::new(),
             notes: Vec::new(),

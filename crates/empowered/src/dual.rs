@@ -96,6 +96,11 @@ pub struct SolverOptions {
     /// dual itself is solved to the tolerances above (about a third faster with 1e-6 on
     /// the reaching task, at weight differences up to a tenth of 1/N).
     pub weight_tolerance: f64,
+    /// About this many quadrature nodes estimate the outcome part of the Hessian when more
+    /// carry probability (default 1024; `usize::MAX` makes it exact). The estimate only
+    /// shapes the Newton steps, never the value or gradient, so it changes how fast the
+    /// solve converges, not where to.
+    pub hessian_nodes: usize,
 }
 
 impl Default for SolverOptions {
@@ -110,6 +115,7 @@ impl Default for SolverOptions {
             feature_tolerance: 1e-5,
             joint_kl_tolerance: 1e-6,
             weight_tolerance: 0.0,
+            hessian_nodes: HESSIAN_NODES,
         }
     }
 }
@@ -242,12 +248,16 @@ pub fn solve_reps(r: &[f64], epsilon: f64, opts: &SolverOptions) -> DualSolution
         }
         let step = if gtt > 0.0 { -gt / gtt } else { -gt.signum() };
         let step = step.clamp(-2.0, 2.0);
+        // Near the optimum the decrease a Newton step predicts, ½·g_t²/g_tt, falls below
+        // the rounding of g itself, so Armijo's test compares noise and rejects it: take
+        // such a step whole.
+        let negligible = gtt > 0.0 && 0.5 * gt * gt / gtt <= 1e-13 * g.abs().max(1e-300);
         let mut s = 1.0;
         let mut moved = false;
         for _ in 0..50 {
             let tn = (t + s * step).clamp(lo_t, hi_t);
             let (gn, _, _) = reps_dual(r, epsilon, tn.exp());
-            if gn <= g + 1e-4 * s * step * gt {
+            if gn <= g + 1e-4 * s * step * gt || negligible {
                 t = tn;
                 moved = true;
                 break;
@@ -269,10 +279,18 @@ pub fn solve_reps(r: &[f64], epsilon: f64, opts: &SolverOptions) -> DualSolution
     if kl > epsilon * (1.0 + 1e-9) || !converged {
         let (e, steps) = bisect_eta(r, epsilon, opts.eta_min, eta.max(opts.eta_min) * 2.0);
         if kl > epsilon * (1.0 + 1e-9) {
-            notes.push(format!(
-                "Newton ended with KL {kl:.6} > ε; η re-solved by bisection"
-            ));
-            status = SolverStatus::Fallback;
+            // A converged Newton solve ends within its tolerance of KL = ε, on either side;
+            // bisection then only polishes it onto the safe side. Otherwise it is a repair.
+            if converged {
+                notes.push(format!(
+                    "η polished by bisection (KL was {kl:.10}, ε = {epsilon})"
+                ));
+            } else {
+                notes.push(format!(
+                    "Newton ended with KL {kl:.6} > ε; η re-solved by bisection"
+                ));
+                status = SolverStatus::Fallback;
+            }
             eta = e;
         } else if e < eta {
             // Newton stopped early on the safe side: bisection tightens it.
@@ -642,7 +660,7 @@ impl EmpoweredDual<'_> {
 
     /// Evaluates the dual at (ln η, ν).
     pub fn eval(&self, x: &[f64], hessian: bool) -> DualEval {
-        self.eval_with_logits(x, hessian, None)
+        self.eval_with_logits(x, hessian, None, HESSIAN_NODES)
     }
 
     fn eval_with_logits(
@@ -650,6 +668,7 @@ impl EmpoweredDual<'_> {
         x: &[f64],
         hessian: bool,
         nodes: Option<(Vec<f64>, f64)>,
+        hessian_nodes: usize,
     ) -> DualEval {
         let k = self.k();
         let n = self.r.len();
@@ -711,17 +730,17 @@ impl EmpoweredDual<'_> {
             // index aliases (on a 64³ grid a stride of 256 sampled one value of the fastest
             // coordinate, and the solver no longer converged).
             let gp = g_p.as_slice();
-            let subset: Vec<usize> = if significant.len() <= HESSIAN_NODES {
+            let subset: Vec<usize> = if significant.len() <= hessian_nodes {
                 significant.clone()
             } else if let (true, Some(lattice)) = (
                 significant.len() == m_nodes,
-                self.nodes.sub_lattice(HESSIAN_NODES),
+                self.nodes.sub_lattice(hessian_nodes),
             ) {
                 // p̂ spread over the whole grid: a coarser grid of the same shape.
                 lattice
             } else {
                 let keep =
-                    (HESSIAN_NODES as f64 / significant.len() as f64 * u64::MAX as f64) as u64;
+                    (hessian_nodes as f64 / significant.len() as f64 * u64::MAX as f64) as u64;
                 significant
                     .iter()
                     .copied()
@@ -771,7 +790,18 @@ impl EmpoweredDual<'_> {
 
     /// Minimises the dual by projected Newton from η₀ (e.g. the REPS solution) and ν = 0.
     pub fn solve(&self, eta0: f64, opts: &SolverOptions) -> DualSolution {
+        self.solve_from(eta0, &vec![0.0; self.k()], opts)
+    }
+
+    /// [`EmpoweredDual::solve`] from (η₀, ν₀), with ν₀ projected onto its bounds: a warm
+    /// start, for example from the solution of the same dual on a coarser quadrature.
+    ///
+    /// # Panics
+    ///
+    /// If `nu0` does not have one entry per feature.
+    pub fn solve_from(&self, eta0: f64, nu0: &[f64], opts: &SolverOptions) -> DualSolution {
         let k = self.k();
+        assert_eq!(nu0.len(), k, "solve_from: one starting ν per feature");
         let lower: Vec<f64> = std::iter::once(opts.eta_min.ln())
             .chain(std::iter::repeat_n(-opts.nu_bound, k))
             .collect();
@@ -785,10 +815,12 @@ impl EmpoweredDual<'_> {
         };
         let mut x = vec![0.0; k + 1];
         x[0] = eta0.clamp(opts.eta_min, opts.eta_max).ln();
+        x[1..].copy_from_slice(nu0);
+        project(&mut x);
         let mut notes = Vec::new();
         let mut iterations = 0;
         let mut converged = false;
-        let mut ev = self.eval(&x, true);
+        let mut ev = self.eval_with_logits(&x, true, None, opts.hessian_nodes);
         // Levenberg–Marquardt damping with a trust-region style update: RBF features are
         // nearly collinear, so the Hessian has flat directions in which a plain Newton
         // step would jump far out; the damping keeps steps where the model is trusted.
@@ -818,7 +850,7 @@ impl EmpoweredDual<'_> {
             let h = match ev.hessian.take() {
                 Some(h) => h,
                 None => self
-                    .eval(&x, true)
+                    .eval_with_logits(&x, true, None, opts.hessian_nodes)
                     .hessian
                     .unwrap_or_else(|| DMatrix::identity(k + 1, k + 1)),
             };
@@ -914,7 +946,7 @@ impl EmpoweredDual<'_> {
             let previous = ev.value;
             let previous_weights = std::mem::take(&mut ev.weights);
             // The accepted trial evaluated p̂ at the new point already: reuse it.
-            ev = self.eval_with_logits(&x, true, accepted_logits.take());
+            ev = self.eval_with_logits(&x, true, accepted_logits.take(), opts.hessian_nodes);
             if !accepted {
                 break;
             }

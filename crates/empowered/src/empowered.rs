@@ -10,7 +10,7 @@
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
-use crate::algorithm::{sample_population, Batch, SearchAlgorithm, UpdateReport};
+use crate::algorithm::{sample_population, Batch, SearchAlgorithm, SolverStatus, UpdateReport};
 use crate::budget::{describe, update_cost, Budget};
 use crate::dual::{solve_reps, EmpoweredDual, NodeFeatures, SolverOptions};
 use crate::error::{check_finite, check_len, Error};
@@ -196,6 +196,8 @@ struct FeatureSetup {
     log_w: Vec<f64>,
     clamped: usize,
     features: Option<RbfFeatures>,
+    /// The grid and the clamped outcomes, for a refined re-solve (continuous outcomes).
+    quadrature: Option<(Quadrature, Vec<Vec<f64>>)>,
 }
 
 fn setup_features(
@@ -268,6 +270,7 @@ fn setup_features(
                 log_w,
                 clamped,
                 features: Some(features),
+                quadrature: Some((quad, inside)),
             })
         }
         OutcomeSpace::Finite { categories } => {
@@ -308,9 +311,130 @@ fn setup_features(
                 log_w: vec![0.0; c],
                 clamped: 0,
                 features: None,
+                quadrature: None,
             })
         }
     }
+}
+
+/// Most fine cells a refined axis gets, as a multiple of the coarse grid's points per
+/// dimension: a refined axis has at most about twice the coarse cells, so a refined 2-D
+/// grid has at most about 4×, a 3-D grid 8× the nodes.
+pub(crate) const REFINED_AXIS_FACTOR: usize = 1;
+
+/// The refined solve's Hessian uses up to this many nodes: exactly every node of a refined
+/// 2-D grid of the default size, a sub-lattice of a refined 3-D grid.
+pub(crate) const REFINED_HESSIAN_NODES: usize = 1 << 15;
+
+/// The refined solve's iteration limit, as a multiple of [`EmpoweredConfig::max_iterations`].
+/// It starts cold (ν = 0; the coarse solution, at its bound, is a worse start) and has to
+/// travel to |ν| of 10⁴–10⁶.
+pub(crate) const REFINED_ITERATION_FACTOR: usize = 3;
+
+/// The dual solved again on the grid refined around the outcomes, when the coarse grid's
+/// solve did not converge; `None` when there is no grid to refine.
+///
+/// Along each dimension j, the range where the reweighted outcomes lie (their weighted
+/// mean ± 4 weighted standard deviations, within their range) is split into cells of at
+/// most a quarter of that standard deviation and an eighth of a coarse cell, between 8
+/// and [`REFINED_AXIS_FACTOR`]·n of them.
+///
+/// On the reaching and table-tennis reproductions at the smallest β, half or more of the
+/// coarse solves ended at the ν bound or at the iteration limit: the reweighted outcomes
+/// spread over a fraction of a grid cell. Re-solved this way, nearly all of them converge
+/// (the statuses are in the reproductions' table notes and `ARCHITECTURE.md`).
+///
+/// The refined solve estimates the outcome part of the Hessian on up to
+/// [`REFINED_HESSIAN_NODES`] nodes (exactly, on a refined 2-D grid) rather than the
+/// coarse solve's 1024: once p̂ spreads over many fine nodes a small subset slows the
+/// Newton steps to a crawl. The refined solution replaces the coarse one if it converged,
+/// or ended no worse; [`UpdateReport::quadrature_refined`] records that it did.
+fn solve_refined(
+    setup: &FeatureSetup,
+    coarse: &crate::dual::DualSolution,
+    r: &[f64],
+    beta_s: f64,
+    config: &EmpoweredConfig,
+    opts: &SolverOptions,
+) -> Option<crate::dual::DualSolution> {
+    let (quad, inside) = setup.quadrature.as_ref()?;
+    let features = setup.features.as_ref()?;
+    let dim = features.dim();
+    if !(1..=3).contains(&dim) || inside.is_empty() {
+        return None;
+    }
+    let n = config.quadrature.grid_points_per_dim;
+    let w = &coarse.weights;
+    let mut intervals = Vec::with_capacity(dim);
+    let mut fine = Vec::with_capacity(dim);
+    for j in 0..dim {
+        let (lo, hi) = inside
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), o| {
+                (a.min(o[j]), b.max(o[j]))
+            });
+        let mean: f64 = inside.iter().zip(w).map(|(o, w)| w * o[j]).sum();
+        let sd = inside
+            .iter()
+            .zip(w)
+            .map(|(o, w)| w * (o[j] - mean).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let (lo, hi) = (lo.max(mean - 4.0 * sd), hi.min(mean + 4.0 * sd));
+        let target = (0.25 * sd).min(quad.resolution[j] / 8.0);
+        let want = if target > 0.0 {
+            ((hi - lo) / target).ceil()
+        } else {
+            8.0
+        };
+        let cap = (REFINED_AXIS_FACTOR * n) as f64;
+        fine.push(want.clamp(8.0, cap) as usize);
+        intervals.push((lo, hi));
+    }
+    let refined = quad.refined(&intervals, &fine)?;
+    let nodes = refined.node_features(features);
+    let log_w = refined.node_log_weights();
+    let dual = EmpoweredDual {
+        r,
+        phi: &setup.phi,
+        nodes: &nodes,
+        log_w: &log_w,
+        beta: beta_s,
+        epsilon: config.epsilon,
+        l2: opts.l2,
+    };
+    let exact = SolverOptions {
+        hessian_nodes: REFINED_HESSIAN_NODES,
+        max_iterations: REFINED_ITERATION_FACTOR * opts.max_iterations,
+        ..*opts
+    };
+    let mut sol = dual.solve(coarse.eta, &exact);
+    let rank = |s: SolverStatus| match s {
+        SolverStatus::Converged => 0,
+        SolverStatus::MaxIterations => 1,
+        SolverStatus::BoundHit => 2,
+        _ => 3,
+    };
+    if rank(sol.status) > rank(coarse.status) {
+        return None;
+    }
+    sol.notes.insert(
+        0,
+        format!(
+            "the dual ended {:?} on the {}-node grid and was solved again on a grid refined around the outcomes ({} nodes, smallest cell {})",
+            coarse.status,
+            quad.len(),
+            refined.len(),
+            refined
+                .resolution
+                .iter()
+                .map(|c| format!("{c:.2e}"))
+                .collect::<Vec<_>>()
+                .join(" × ")
+        ),
+    );
+    sol.iterations += coarse.iterations;
+    Some(sol)
 }
 
 /// The result of [`empowered_update`]: the new distribution, the report, and the RBF
@@ -409,6 +533,12 @@ pub fn empowered_update_with_reference(
             l2: opts.l2,
         };
         let mut sol = dual.solve(reps.eta, &opts);
+        if sol.status != SolverStatus::Converged && config.quadrature.refine {
+            if let Some(refined) = solve_refined(&setup, &sol, &r, beta_s, config, &opts) {
+                sol = refined;
+                report.quadrature_refined = true;
+            }
+        }
         sol.iterations += reps.iterations;
         sol
     };

@@ -312,6 +312,13 @@ pub struct QuadratureConfig {
     pub grid_points_per_dim: usize,
     /// Number of scrambled Sobol points for d > 3 (default 8192).
     pub sobol_points: usize,
+    /// Whether an update whose dual does not converge on the grid is solved again on a
+    /// grid refined around the outcomes ([`Quadrature::refined`]; default true).
+    ///
+    /// When the reweighted outcomes spread over less than a grid cell, exact matching asks
+    /// for a density narrower than the grid can hold: the discretised problem is
+    /// infeasible although the continuous one is not, and its dual runs to the ν bound.
+    pub refine: bool,
 }
 
 impl Default for QuadratureConfig {
@@ -319,6 +326,7 @@ impl Default for QuadratureConfig {
         QuadratureConfig {
             grid_points_per_dim: 64,
             sobol_points: 8192,
+            refine: true,
         }
     }
 }
@@ -351,18 +359,24 @@ impl QuadratureConfig {
 /// ([`Quadrature::nodes`]).
 #[derive(Debug, Clone)]
 pub struct Quadrature {
-    /// ln(volume / M), the log-weight of each node.
+    /// ln(volume / M): the log-weight of every node of a uniform grid or point set, the
+    /// mean over the nodes of a refined grid (whose weights are
+    /// [`Quadrature::node_log_weights`]).
     pub log_weight: f64,
-    /// Cell size per dimension for grids (the finest length scale it resolves).
+    /// The smallest cell size per dimension for grids (the finest length scale it
+    /// resolves).
     pub resolution: Vec<f64>,
     rule: Rule,
 }
 
 #[derive(Debug, Clone)]
 enum Rule {
-    /// Midpoint tensor grid: the coordinates of each dimension; node index
-    /// Σ_j t_j·n^(d−1−j), the last dimension fastest.
-    Grid(Vec<Vec<f64>>),
+    /// Midpoint tensor grid: the cell midpoints of each dimension and the logs of their
+    /// cell widths; node index Σ_j t_j·Π_{l>j} n_l, the last dimension fastest.
+    Grid {
+        axes: Vec<Vec<f64>>,
+        log_widths: Vec<Vec<f64>>,
+    },
     /// Explicit points (scrambled Sobol).
     Points(Vec<Vec<f64>>),
 }
@@ -382,10 +396,11 @@ impl Quadrature {
                         .collect()
                 })
                 .collect();
+            let log_widths = sides.iter().map(|s| vec![(s / n as f64).ln(); n]).collect();
             Quadrature {
                 log_weight: log_weight(region, m),
                 resolution: sides.iter().map(|s| s / n as f64).collect(),
-                rule: Rule::Grid(axes),
+                rule: Rule::Grid { axes, log_widths },
             }
         } else {
             let m = config.sobol_points;
@@ -417,7 +432,7 @@ impl Quadrature {
     /// Number of nodes M.
     pub fn len(&self) -> usize {
         match &self.rule {
-            Rule::Grid(axes) => axes.iter().map(Vec::len).product(),
+            Rule::Grid { axes, .. } => axes.iter().map(Vec::len).product(),
             Rule::Points(p) => p.len(),
         }
     }
@@ -430,7 +445,7 @@ impl Quadrature {
     /// The nodes, one outcome-space point each (materialised for a grid).
     pub fn nodes(&self) -> Vec<Vec<f64>> {
         match &self.rule {
-            Rule::Grid(axes) => (0..self.len())
+            Rule::Grid { axes, .. } => (0..self.len())
                 .map(|idx| {
                     let mut rem = idx;
                     let mut p = vec![0.0; axes.len()];
@@ -444,6 +459,104 @@ impl Quadrature {
                 .collect(),
             Rule::Points(p) => p.clone(),
         }
+    }
+
+    /// The log-weight of every node, in node order (all equal to
+    /// [`Quadrature::log_weight`] unless the grid was [refined](Quadrature::refined)).
+    pub fn node_log_weights(&self) -> Vec<f64> {
+        match &self.rule {
+            Rule::Grid { log_widths, .. } => {
+                let mut out = vec![0.0];
+                for lw in log_widths {
+                    out = out
+                        .iter()
+                        .flat_map(|base| lw.iter().map(move |l| base + l))
+                        .collect();
+                }
+                out
+            }
+            Rule::Points(p) => vec![self.log_weight; p.len()],
+        }
+    }
+
+    /// The grid with `[lo_j, hi_j]` (clipped to the region) split into `fine[j]` equal
+    /// cells along each dimension j; the cells it cuts keep their parts outside it as one
+    /// cell each. `None` for a point set, or when a size does not match. The result is
+    /// again a midpoint rule on a partition of the region, so it integrates the same
+    /// function, finely where the outcomes are.
+    ///
+    /// ```
+    /// use empowered::outcome::{BoxRegion, Quadrature, QuadratureConfig};
+    /// let region = BoxRegion::new(vec![0.0, 0.0], vec![1.0, 1.0]).unwrap();
+    /// let q = Quadrature::for_region(&region, &QuadratureConfig { grid_points_per_dim: 4, ..Default::default() }, 0);
+    /// // [0.3, 0.4] becomes 10 cells; the cell [0.25, 0.5) it cuts keeps [0.25, 0.3)
+    /// // and (0.4, 0.5) as one cell each, so every axis has 3 + 2 + 10 cells.
+    /// let r = q.refined(&[(0.3, 0.4), (0.3, 0.4)], &[10, 10]).unwrap();
+    /// assert_eq!(r.len(), 15 * 15);
+    /// let total: f64 = r.node_log_weights().iter().map(|l| l.exp()).sum();
+    /// assert!((total - 1.0).abs() < 1e-12);
+    /// assert!((r.resolution[0] - 0.01).abs() < 1e-15);
+    /// ```
+    pub fn refined(&self, intervals: &[(f64, f64)], fine: &[usize]) -> Option<Quadrature> {
+        let Rule::Grid { axes, log_widths } = &self.rule else {
+            return None;
+        };
+        if intervals.len() != axes.len() || fine.len() != axes.len() || fine.contains(&0) {
+            return None;
+        }
+        let (mut new_axes, mut new_widths, mut resolution) = (vec![], vec![], vec![]);
+        for ((axis, lw), (&(lo, hi), &n_fine)) in
+            axes.iter().zip(log_widths).zip(intervals.iter().zip(fine))
+        {
+            let cells: Vec<(f64, f64)> = axis
+                .iter()
+                .zip(lw)
+                .map(|(x, l)| {
+                    let w = l.exp();
+                    (x - 0.5 * w, x + 0.5 * w)
+                })
+                .collect();
+            let hit: Vec<usize> = (0..cells.len())
+                .filter(|&t| cells[t].1 >= lo && cells[t].0 <= hi)
+                .collect();
+            let (ax, ws) = match (hit.first(), hit.last()) {
+                (Some(&a), Some(&b)) => {
+                    let (start, end) = (cells[a].0, cells[b].1);
+                    let (lo, hi) = (lo.max(start), hi.min(end));
+                    let mut ax: Vec<f64> = axis[..a].to_vec();
+                    let mut ws: Vec<f64> = lw[..a].to_vec();
+                    let mut piece = |x0: f64, x1: f64, n: usize| {
+                        let h = (x1 - x0) / n as f64;
+                        if h > 0.0 {
+                            ax.extend((0..n).map(|t| x0 + (t as f64 + 0.5) * h));
+                            ws.extend(std::iter::repeat_n(h.ln(), n));
+                        }
+                    };
+                    piece(start, lo, 1);
+                    piece(lo, hi, n_fine);
+                    piece(hi, end, 1);
+                    ax.extend_from_slice(&axis[b + 1..]);
+                    ws.extend_from_slice(&lw[b + 1..]);
+                    (ax, ws)
+                }
+                _ => (axis.clone(), lw.clone()),
+            };
+            resolution.push(ws.iter().cloned().fold(f64::INFINITY, f64::min).exp());
+            new_axes.push(ax);
+            new_widths.push(ws);
+        }
+        let m: usize = new_axes.iter().map(Vec::len).product();
+        let rule = Rule::Grid {
+            axes: new_axes,
+            log_widths: new_widths,
+        };
+        let mut q = Quadrature {
+            log_weight: 0.0,
+            resolution,
+            rule,
+        };
+        q.log_weight = q.node_log_weights().iter().sum::<f64>() / m as f64;
+        Some(q)
     }
 
     /// The M×k feature matrix at the nodes. On a tensor grid Gaussian RBFs factorise
@@ -460,7 +573,7 @@ impl Quadrature {
     /// If the features' dimension is not the region's.
     pub fn node_features(&self, f: &RbfFeatures) -> NodeFeatures {
         match &self.rule {
-            Rule::Grid(axes) if (2..=3).contains(&f.dim()) => {
+            Rule::Grid { axes, .. } if (2..=3).contains(&f.dim()) => {
                 let k = f.len();
                 let factors = self
                     .grid_factors(f, axes)
@@ -503,9 +616,8 @@ impl Quadrature {
         let k = f.len();
         let m = self.len();
         match &self.rule {
-            Rule::Grid(axes) => {
+            Rule::Grid { axes, .. } => {
                 let d = f.dim();
-                let n = axes[0].len();
                 let factors = self.grid_factors(f, axes);
                 let mut g = DMatrix::zeros(k, m);
                 let data = g.as_mut_slice();
@@ -513,8 +625,8 @@ impl Quadrature {
                     let mut rem = idx;
                     let mut coords = [0usize; 3];
                     for j in (0..d).rev() {
-                        coords[j] = rem % n;
-                        rem /= n;
+                        coords[j] = rem % axes[j].len();
+                        rem /= axes[j].len();
                     }
                     col.copy_from_slice(&factors[0][coords[0] * k..(coords[0] + 1) * k]);
                     for (j, fj) in factors.iter().enumerate().skip(1) {

@@ -71,6 +71,37 @@ pub fn median_trial<Tr>(trials: &[crate::runner::TrialResult<Tr>]) -> Option<usi
         .map(|x| x.0)
 }
 
+/// The share of converged dual solves that the fidelity claim asks of every setting.
+pub const CONVERGED_SHARE: f64 = 0.9;
+
+/// The claim that the dual solves of every setting with a dual (REPS, Empowered Skills,
+/// MORE) ended converged in at least [`CONVERGED_SHARE`] of the updates, with the lowest.
+pub fn converged_claim(summaries: &[crate::experiment::SettingSummary]) -> String {
+    let with_dual: Vec<_> = summaries
+        .iter()
+        .filter(|s| {
+            s.solver_statuses.keys().any(|k| k != "NotApplicable")
+                && s.solver_statuses.values().sum::<usize>() > 0
+        })
+        .collect();
+    let Some(lowest) = with_dual
+        .iter()
+        .min_by(|a, b| a.converged_fraction().total_cmp(&b.converged_fraction()))
+    else {
+        return "the dual converged in ≥ 90 % of every setting's updates: no setting has a dual; not checked".into();
+    };
+    let holds = with_dual
+        .iter()
+        .all(|s| s.converged_fraction() >= CONVERGED_SHARE);
+    format!(
+        "the dual converged (not at a bound, not repaired, not at the iteration limit) in ≥ {:.0} % of every setting's updates: {} (lowest: {} {:.1} %)",
+        100.0 * CONVERGED_SHARE,
+        table_tennis::yes(holds),
+        lowest.label,
+        100.0 * lowest.converged_fraction()
+    )
+}
+
 /// One line per setting: how its updates' dual solves ended, and how often the
 /// covariance floor acted, for the tables' notes.
 pub fn solver_notes(summaries: &[crate::experiment::SettingSummary]) -> Vec<String> {

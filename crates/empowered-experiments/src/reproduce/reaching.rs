@@ -271,7 +271,7 @@ fn check_claims(
     hulls: &[Stat],
 ) -> Vec<String> {
     let find = |pred: &dyn Fn(&SettingSpec) -> bool| config.settings.iter().position(pred);
-    let mut out = Vec::new();
+    let mut out = vec![super::converged_claim(summaries)];
     let n = config.trials;
     let reps = find(&|s| s.algorithm == AlgorithmKind::Reps);
     let more = find(&|s| s.algorithm == AlgorithmKind::More);

@@ -632,6 +632,10 @@ fn tables(
             in_exp1,
         ));
     }
+    out.push_str("\nHow the dual solves ended, and the covariance floor's activity, per setting (experiment 2):\n\n");
+    for line in super::solver_notes(&speed.summaries) {
+        out.push_str(&format!("- {line}\n"));
+    }
     out.push('\n');
     out.push_str(&details_table(
         "Landing points of the final policies (experiment 2)",
@@ -778,7 +782,10 @@ fn check_claims(
     speed: &ExperimentResults<TableTennisTrace>,
     exp2: &Details,
 ) -> Vec<String> {
-    let mut out = Vec::new();
+    let mut out = vec![
+        format!("exp. 1: {}", super::converged_claim(&landing.summaries)),
+        format!("exp. 2: {}", super::converged_claim(&speed.summaries)),
+    ];
     let c1 = &landing.config;
     let es = empowered_indices(c1);
     let Some(reps) = reps_index(c1) else {
