@@ -112,7 +112,7 @@ impl SettingSummary {
             .join(", ");
         if self.refined_fraction > 0.0 {
             format!(
-                "{line} ({:.0} % after re-solving on a grid refined around the outcomes)",
+                "{line} ({:.1} % after re-solving on a grid refined around the outcomes)",
                 100.0 * self.refined_fraction
             )
         } else {

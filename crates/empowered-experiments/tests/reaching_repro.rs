@@ -38,7 +38,12 @@ fn reproduce_reaching_writes_the_table_and_figures() {
     }
     // The thesis's numbers are printed beside ours.
     assert!(report.table.contains("-17.394 ± 0.989") && report.table.contains("-2144.0 ± 1946.0"));
-    assert_eq!(report.checks.len(), 4, "{:?}", report.checks);
+    assert_eq!(report.checks.len(), 5, "{:?}", report.checks);
+    assert!(
+        report.checks[0].starts_with("the dual converged"),
+        "{:?}",
+        report.checks
+    );
     // The middle joint's area and the solver statuses are reported beside the table.
     assert!(report.table.contains("hull area [mm²]"), "{}", report.table);
     assert!(

@@ -63,7 +63,13 @@ fn tiny_reproduction_writes_tables_and_figures() {
     // Eight claim lines: entropy, reward margin, cost of the largest β, edge, REPS's
     // entropy against the thesis's, policy entropies close, speed spread, landing
     // spread in experiment 2.
-    assert_eq!(report.checks.len(), 8, "{:?}", report.checks);
+    assert_eq!(report.checks.len(), 10, "{:?}", report.checks);
+    assert!(
+        report.checks[0].starts_with("exp. 1: the dual converged")
+            && report.checks[1].starts_with("exp. 2: the dual converged"),
+        "{:?}",
+        report.checks
+    );
 
     for stem in [
         "fig5_4_robot",

@@ -220,11 +220,43 @@ pub fn update_cost(
         3.0 * (4.0 * m * k + 30.0 * m + 4.0 * nf * k) + 2.0 * sub * k * k + (k + 1.0).powi(3);
     let iterations = config.max_iterations as f64 + 1.0;
     let fit = nf * df * df + 2.0 * df * df * df;
+    let refined = match space {
+        OutcomeSpace::Continuous(b) if config.quadrature.refine && b.dim() <= 3 => {
+            refined_cost(b.dim(), config, k, nf)
+        }
+        _ => Cost::default(),
+    };
     Ok(memory
+        + refined
         + Cost {
             bytes: 0.0,
             flops: iterations * per_iteration + fit,
         })
+}
+
+/// The worst case of the re-solve on a refined grid ([`crate::QuadratureConfig::refine`]),
+/// which runs while the coarse grid's setup is still held: at most n + the axis cap + 2
+/// cells per axis (about 4× the coarse nodes), the Hessian on up to 2^15 nodes, and 3×
+/// the iterations.
+fn refined_cost(dim: usize, config: &EmpoweredConfig, k: f64, nf: f64) -> Cost {
+    use crate::empowered::{refined_axis_cap, REFINED_HESSIAN_NODES, REFINED_ITERATION_FACTOR};
+    let n = config.quadrature.grid_points_per_dim;
+    let axis = (n + refined_axis_cap(n, dim).max(8) + 2) as f64;
+    let m = axis.powi(dim as i32);
+    let sub = m.min(REFINED_HESSIAN_NODES as f64);
+    let node_words = if dim == 1 {
+        m * k
+    } else {
+        dim as f64 * axis * k
+    };
+    let per_iteration =
+        3.0 * (4.0 * m * k + 30.0 * m + 4.0 * nf * k) + 2.0 * sub * k * k + (k + 1.0).powi(3);
+    let iterations = (REFINED_ITERATION_FACTOR * config.max_iterations) as f64 + 1.0;
+    Cost::words(node_words + 7.0 * m + sub * k)
+        + Cost {
+            bytes: 0.0,
+            flops: iterations * per_iteration,
+        }
 }
 
 /// Names the parameters that set the size of an update, for [`Budget::check`].

@@ -317,10 +317,14 @@ fn setup_features(
     }
 }
 
-/// Most fine cells a refined axis gets, as a multiple of the coarse grid's points per
-/// dimension: a refined axis has at most about twice the coarse cells, so a refined 2-D
-/// grid has at most about 4×, a 3-D grid 8× the nodes.
-pub(crate) const REFINED_AXIS_FACTOR: usize = 1;
+/// A refined grid has at most about this many times the coarse grid's nodes: each of its
+/// d axes gets at most n·(4^(1/d) − 1) fine cells (n = the coarse points per dimension).
+pub(crate) const REFINED_NODE_FACTOR: f64 = 4.0;
+
+/// The most fine cells one axis of a refined d-dimensional grid gets.
+pub(crate) fn refined_axis_cap(n: usize, dim: usize) -> usize {
+    ((REFINED_NODE_FACTOR.powf(1.0 / dim as f64) - 1.0) * n as f64).floor() as usize
+}
 
 /// The refined solve's Hessian uses up to this many nodes: exactly every node of a refined
 /// 2-D grid of the default size, a sub-lattice of a refined 3-D grid.
@@ -337,7 +341,7 @@ pub(crate) const REFINED_ITERATION_FACTOR: usize = 3;
 /// Along each dimension j, the range where the reweighted outcomes lie (their weighted
 /// mean ± 4 weighted standard deviations, within their range) is split into cells of at
 /// most a quarter of that standard deviation and an eighth of a coarse cell, between 8
-/// and [`REFINED_AXIS_FACTOR`]·n of them.
+/// and [`refined_axis_cap`] of them.
 ///
 /// On the reaching and table-tennis reproductions at the smallest β, half or more of the
 /// coarse solves ended at the ν bound or at the iteration limit: the reweighted outcomes
@@ -387,7 +391,7 @@ fn solve_refined(
         } else {
             8.0
         };
-        let cap = (REFINED_AXIS_FACTOR * n) as f64;
+        let cap = refined_axis_cap(n, dim).max(8) as f64;
         fine.push(want.clamp(8.0, cap) as usize);
         intervals.push((lo, hi));
     }

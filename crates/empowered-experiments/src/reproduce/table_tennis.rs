@@ -51,9 +51,11 @@
 //! had been chosen, and stays available through `reward_offset`.
 //!
 //! Below β ≈ 1 the landings are so concentrated (millimetres) that the 64 × 64
-//! quadrature (2.4 cm cells) cannot represent a matching p̂, and most dual solves end at
-//! the ν bound, stop at the iteration limit or need the η repair; the table's notes list
-//! the statuses per setting.
+//! quadrature (2.4 cm cells) cannot represent a matching p̂: before the refined re-solve
+//! (`empowered::QuadratureConfig::refine`) most dual solves at β = 1 ended at the ν
+//! bound, at the iteration limit or with the η repair (22 % converged). Now they are
+//! solved again on a grid refined around the landings, and every setting converges in
+//! ≥ 99 % of its updates; the table's notes list the statuses and the refined share.
 //!
 //! The same β serve the impact-speed experiment, whose outcome quadrature is finer
 //! ([`SPEED_GRID_POINTS`]).
