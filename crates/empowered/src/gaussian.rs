@@ -288,6 +288,23 @@ impl Gaussian {
             report.fallback_used = true;
             cov.copy_from(fallback.cov());
         }
+        let g = Gaussian::floored(mean, cov, floor, fallback, reference, &mut report)?;
+        Ok((g, report))
+    }
+
+    /// N(mean, cov) with `cov` (a fitted, possibly rank-deficient covariance) floored as
+    /// [`CovarianceFloor`] describes, in the metric of `reference`; `report` records what
+    /// the floor did. The path shared by every weighted fit, plain and contextual.
+    pub(crate) fn floored(
+        mean: DVector<f64>,
+        cov: DMatrix<f64>,
+        floor: &CovarianceFloor,
+        fallback: &Gaussian,
+        reference: &Gaussian,
+        report: &mut FitReport,
+    ) -> Result<Gaussian, Error> {
+        let d = fallback.dim();
+        let mut cov = cov;
         cov = (&cov + cov.transpose()) * 0.5;
         let jitter = floor.floor_for(&cov, fallback.cov());
         let kappa = floor.relative_to_reference;
@@ -332,12 +349,11 @@ impl Gaussian {
                 report.floored_directions = raised;
                 report.floor_applied = raised > 0 || changed || attempt > 0;
                 report.floor_retries = attempt as usize;
-                return Ok((g, report));
+                return Ok(g);
             }
         }
         report.fallback_used = true;
-        let g = Gaussian::new(mean, fallback.cov().clone())?;
-        Ok((g, report))
+        Gaussian::new(mean, fallback.cov().clone())
     }
 
     /// The same distribution with a new mean.

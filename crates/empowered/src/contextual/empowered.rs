@@ -13,8 +13,8 @@ use super::reps::{
     check_sigma0, check_tolerance, report_solution, solver_options, standardized_value_features,
 };
 use super::{
-    fit_conditional, report_fit, ContextFeatures, ContextualBatch, ContextualSearchAlgorithm,
-    FeatureMap, FitRegularizer, LinearGaussianPolicy,
+    fit_conditional, reference_from_chol, report_fit, ContextFeatures, ContextualBatch,
+    ContextualSearchAlgorithm, FeatureMap, FitRegularizer, LinearGaussianPolicy,
 };
 use crate::algorithm::UpdateReport;
 use crate::dual::solve_reps;
@@ -506,9 +506,10 @@ pub fn contextual_empowered_update_with(
     report_solution(&mut report, &sol, s);
     report.mu = sol.nu.iter().map(|v| v * config.beta).collect();
     report.feature_residual = Some(sol.feature_residual);
+    let reference = reference_from_chol(sigma0_chol)?;
     let (new, fit) = fit_conditional(
         policy,
-        sigma0_chol,
+        &reference,
         batch.contexts,
         batch.thetas,
         &sol.weights,

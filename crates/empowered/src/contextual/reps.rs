@@ -9,8 +9,8 @@ use serde::{Deserialize, Serialize};
 
 use super::dual::{ContextualDual, ContextualSolution};
 use super::{
-    feature_matrix, fit_conditional, report_fit, ContextFeatures, ContextualBatch,
-    ContextualSearchAlgorithm, FeatureMap, FitRegularizer, LinearGaussianPolicy,
+    feature_matrix, fit_conditional, reference_from_chol, report_fit, ContextFeatures,
+    ContextualBatch, ContextualSearchAlgorithm, FeatureMap, FitRegularizer, LinearGaussianPolicy,
 };
 use crate::algorithm::UpdateReport;
 use crate::dual::{solve_reps, SolverOptions};
@@ -205,9 +205,10 @@ pub fn contextual_reps_update_with(
         ));
     }
     report_solution(&mut report, &sol, s);
+    let reference = reference_from_chol(sigma0_chol)?;
     let (new, fit) = fit_conditional(
         policy,
-        sigma0_chol,
+        &reference,
         batch.contexts,
         batch.thetas,
         &sol.weights,
