@@ -2,10 +2,9 @@
 //! settings): `cargo run --release -p empowered-experiments --example contextual_beta_sweep --
 //! table_tennis TRIALS ITERATIONS BETA...`. Prints the table rows.
 
-use empowered_experiments::reproduce::contextual::{run_task, Setting};
+use empowered_experiments::reproduce::contextual::{run_task, table_tennis_config, Setting};
 use empowered_tasks::contextual::{
     ContextualReaching, ContextualReachingConfig, ContextualTableTennis,
-    ContextualTableTennisConfig,
 };
 
 fn main() {
@@ -28,7 +27,7 @@ fn main() {
         let task = ContextualReaching::new(ContextualReachingConfig::default()).unwrap();
         run_task(&task, &settings, trials, iterations, 2017).unwrap()
     } else {
-        let task = ContextualTableTennis::new(ContextualTableTennisConfig::default()).unwrap();
+        let task = ContextualTableTennis::new(table_tennis_config()).unwrap();
         run_task(&task, &settings, trials, iterations, 2017).unwrap()
     };
     for r in &results.rows {

@@ -8,10 +8,9 @@ use empowered::contextual::{
     ContextualSearchAlgorithm, LinearGaussianPolicy,
 };
 use empowered::{BoxRegion, Gaussian};
-use empowered_experiments::reproduce::contextual::{draw_contexts, tags};
+use empowered_experiments::reproduce::contextual::{draw_contexts, table_tennis_config, tags};
 use empowered_tasks::contextual::{
-    ContextualReaching, ContextualReachingConfig, ContextualTableTennis,
-    ContextualTableTennisConfig, ContextualTask,
+    ContextualReaching, ContextualReachingConfig, ContextualTableTennis, ContextualTask,
 };
 
 fn run<T: ContextualTask>(task: &T, beta: f64, iterations: usize) {
@@ -34,8 +33,10 @@ fn run<T: ContextualTask>(task: &T, beta: f64, iterations: usize) {
         );
         let thetas = es.ask(&contexts).unwrap();
         let (mut rewards, mut outcomes) = (Vec::new(), Vec::new());
-        for (th, c) in thetas.iter().zip(&contexts) {
-            let ro = task.rollout(th, c).unwrap();
+        for (i, (th, c)) in thetas.iter().zip(&contexts).enumerate() {
+            let seed =
+                empowered::rng::derive_seed(1, &[tags::TRAIN_ROLLOUTS, 0, t as u64, i as u64]);
+            let ro = task.rollout(th, c, seed).unwrap();
             rewards.push(ro.reward);
             outcomes.push(ro.outcome);
         }
@@ -46,15 +47,30 @@ fn run<T: ContextualTask>(task: &T, beta: f64, iterations: usize) {
             ))
             .unwrap();
         println!(
-            "{t:3}: {:7.1} ms, {:3} iterations, {:?}, KL {:.4}, residual {:.1e}, mean reward {:.3}, notes {:?}",
+            "{t:3}: {:7.1} ms, {:3} iterations, {:?}, KL {:.4}, residual {:.1e}, mean reward {:.3}, ESS {:.1}, floored {}, notes {:?}",
             start.elapsed().as_secs_f64() * 1e3,
             rep.solver_iterations,
             rep.solver_status,
             rep.kl,
             rep.feature_residual.unwrap_or(0.0),
             rewards.iter().sum::<f64>() / 50.0,
+            rep.effective_sample_size.unwrap_or(f64::NAN),
+            rep.covariance_floor_directions,
             rep.notes
         );
+        if let Some(f) = es.last_features() {
+            // How strongly the joint features condition on the context: κ_l(c_j) over the
+            // batch (1 everywhere would match only the marginal outcome density).
+            let mut k: Vec<f64> = f.context_matrix(&contexts).iter().copied().collect();
+            k.sort_by(f64::total_cmp);
+            println!(
+                "     context factors κ over the batch: 10 % {:.3}, median {:.3}, 90 % {:.3}; widths {:?}",
+                k[k.len() / 10],
+                k[k.len() / 2],
+                k[9 * k.len() / 10],
+                f.context_widths.iter().map(|w| (w * 100.0).round() / 100.0).collect::<Vec<_>>()
+            );
+        }
     }
 }
 
@@ -65,7 +81,7 @@ fn main() {
     let iterations: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(10);
     match which {
         "table_tennis" => run(
-            &ContextualTableTennis::new(ContextualTableTennisConfig::default()).unwrap(),
+            &ContextualTableTennis::new(table_tennis_config()).unwrap(),
             beta,
             iterations,
         ),

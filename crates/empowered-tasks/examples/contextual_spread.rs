@@ -19,7 +19,7 @@ fn probe<T: ContextualTask>(task: &T, n: usize) {
             .map(|j| ((i as f64 + 0.5) * (0.618_033_988_7 + 0.1 * j as f64)).fract())
             .collect();
         let c = task.context_region().at(&u);
-        let r = task.rollout(&theta, &c).expect("valid input");
+        let r = task.rollout(&theta, &c, 0).expect("valid input");
         if r.failure.is_none() {
             ok += 1;
         }

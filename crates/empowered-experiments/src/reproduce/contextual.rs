@@ -60,6 +60,7 @@
 //! against −18.90 for contextual REPS, 60 % of the balls returned against 90 %) only lost
 //! reward.
 
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use empowered::contextual::{
@@ -77,6 +78,7 @@ use empowered_tasks::contextual::{
     ContextRegion, ContextualReaching, ContextualReachingConfig, ContextualTableTennis,
     ContextualTableTennisConfig, ContextualTask,
 };
+use empowered_tasks::table_tennis::LostReturn;
 use rand::RngExt;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -95,6 +97,22 @@ pub mod tags {
     pub const EVALUATION: u64 = 103;
     /// The algorithms' sampling seeds.
     pub const ALGORITHM: u64 = 104;
+    /// The task's own noise (the ball gun's scatter) in training rollouts.
+    pub const TRAIN_ROLLOUTS: u64 = 105;
+    /// The task's own noise in the evaluation's rollouts.
+    pub const EVALUATION_ROLLOUTS: u64 = 106;
+}
+
+/// The contextual table-tennis task of the experiment: the ball gun's velocity noise and
+/// the reward of `reproduce table-tennis` ([`super::table_tennis::GUN_VELOCITY_NOISE`]
+/// on top of each context's launch, reward `min(1/(d + 0.05), 20)`, a ball lost off the
+/// table earns the miss reward), the default ball-gun range.
+pub fn table_tennis_config() -> ContextualTableTennisConfig {
+    let mut c = ContextualTableTennisConfig::default();
+    c.table_tennis.ball_gun.velocity_noise = super::table_tennis::GUN_VELOCITY_NOISE;
+    c.table_tennis.reward_offset = super::table_tennis::REWARD_OFFSET;
+    c.table_tennis.lost_return = LostReturn::Miss;
+    c
 }
 
 /// Held-out test contexts per task.
@@ -143,6 +161,10 @@ pub struct TrialOutcome {
     pub mean_reward: f64,
     /// Mean over test contexts of the per-context outcome entropy.
     pub outcome_entropy: f64,
+    /// RMS distance of the test contexts' mean outcomes from their grand mean.
+    pub between_context_spread: f64,
+    /// RMS distance of the outcomes from their test context's mean.
+    pub within_context_spread: f64,
     /// Test contexts with at least [`MIN_SUCCESSES`] successful rollouts (those the
     /// entropy averages over).
     pub entropy_contexts: usize,
@@ -156,6 +178,14 @@ pub struct TrialOutcome {
     pub max_kl: f64,
     /// Updates in which the covariance floor (relative to Σ₀) acted.
     pub floor_updates: usize,
+    /// Eigen-directions the floor raised, summed over the updates.
+    pub floored_directions: usize,
+    /// How the updates' dual solves ended (status → count).
+    pub statuses: BTreeMap<String, usize>,
+    /// Mean effective sample size of the updates' weights.
+    pub mean_ess: f64,
+    /// Largest E_c KL(new ‖ old) of the fitted policies (the bound is on the weights).
+    pub max_policy_kl: f64,
 }
 
 /// Mean, sample standard deviation and standard error over trials.
@@ -206,6 +236,10 @@ pub struct SettingResult {
     pub mean_reward: Summary,
     /// Per-context outcome entropy.
     pub outcome_entropy: Summary,
+    /// RMS distance between the test contexts' mean outcomes (see [`TrialOutcome`]).
+    pub between_context_spread: Summary,
+    /// RMS distance of outcomes from their context's mean.
+    pub within_context_spread: Summary,
     /// Share returned.
     pub returned: Summary,
     /// Policy entropy.
@@ -218,6 +252,14 @@ pub struct SettingResult {
     pub max_kl: f64,
     /// Share of all updates in which the covariance floor acted.
     pub floor_share: f64,
+    /// Mean number of eigen-directions the floor raised per update.
+    pub floor_directions: f64,
+    /// How the dual solves ended, over all trials' updates.
+    pub statuses: BTreeMap<String, usize>,
+    /// Mean effective sample size of the weights over all updates.
+    pub mean_ess: f64,
+    /// Largest E_c KL(new ‖ old) of a fitted policy over all trials.
+    pub max_policy_kl: f64,
 }
 
 /// One task's results.
@@ -268,6 +310,8 @@ fn initial_policy<T: ContextualTask>(task: &T) -> Result<LinearGaussianPolicy, E
 }
 
 struct Evaluation {
+    between_spread: f64,
+    within_spread: f64,
     mean_reward: f64,
     outcome_entropy: f64,
     entropy_contexts: usize,
@@ -295,7 +339,14 @@ fn evaluate<T: ContextualTask>(
                 seed,
                 &[tags::EVALUATION, trial as u64, j as u64, s as u64],
             ));
-            let r = task.rollout(&theta, c)?;
+            let r = task.rollout(
+                &theta,
+                c,
+                derive_seed(
+                    seed,
+                    &[tags::EVALUATION_ROLLOUTS, trial as u64, j as u64, s as u64],
+                ),
+            )?;
             total += r.reward;
             ok += usize::from(r.failure.is_none());
             count += 1;
@@ -313,7 +364,10 @@ fn evaluate<T: ContextualTask>(
         }
         outcomes.push(os);
     }
+    let (between_spread, within_spread) = spreads(&outcomes);
     Ok(Evaluation {
+        between_spread,
+        within_spread,
         mean_reward: total / count as f64,
         outcome_entropy: if used > 0 {
             entropy / used as f64
@@ -324,6 +378,33 @@ fn evaluate<T: ContextualTask>(
         returned: ok as f64 / count as f64,
         outcomes,
     })
+}
+
+/// The RMS distance of the test contexts' mean outcomes from their grand mean (how far
+/// apart different contexts' outcomes lie), and the RMS distance of each outcome from its
+/// context's mean (the spread within a context), over all rollouts.
+fn spreads(outcomes: &[Vec<Vec<f64>>]) -> (f64, f64) {
+    let mean_of = |os: &[&Vec<f64>]| -> Vec<f64> {
+        let d = os.first().map_or(0, |o| o.len());
+        (0..d)
+            .map(|k| os.iter().map(|o| o[k]).sum::<f64>() / os.len().max(1) as f64)
+            .collect()
+    };
+    let dist2 = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>();
+    let means: Vec<Vec<f64>> = outcomes
+        .iter()
+        .map(|os| mean_of(&os.iter().collect::<Vec<_>>()))
+        .collect();
+    let grand = mean_of(&means.iter().collect::<Vec<_>>());
+    let between = means.iter().map(|m| dist2(m, &grand)).sum::<f64>() / means.len().max(1) as f64;
+    let (mut within, mut count) = (0.0, 0usize);
+    for (os, m) in outcomes.iter().zip(&means) {
+        for o in os {
+            within += dist2(o, m);
+            count += 1;
+        }
+    }
+    (between.sqrt(), (within / count.max(1) as f64).sqrt())
 }
 
 fn run_trial<T: ContextualTask>(
@@ -360,7 +441,11 @@ fn run_trial<T: ContextualTask>(
     };
     let mut curve = Vec::with_capacity(iterations);
     let mut max_kl: f64 = 0.0;
+    let mut max_policy_kl: f64 = 0.0;
     let mut floor_updates = 0;
+    let mut floored_directions = 0;
+    let mut statuses = BTreeMap::new();
+    let mut ess = 0.0;
     for t in 0..iterations {
         let contexts = draw_contexts(
             task.context_region(),
@@ -371,8 +456,15 @@ fn run_trial<T: ContextualTask>(
         let thetas = alg.ask(&contexts)?;
         let mut rewards = Vec::with_capacity(SAMPLES);
         let mut outcomes = Vec::with_capacity(SAMPLES);
-        for (theta, c) in thetas.iter().zip(&contexts) {
-            let r = task.rollout(theta, c)?;
+        for (i, (theta, c)) in thetas.iter().zip(&contexts).enumerate() {
+            let r = task.rollout(
+                theta,
+                c,
+                derive_seed(
+                    seed,
+                    &[tags::TRAIN_ROLLOUTS, trial as u64, t as u64, i as u64],
+                ),
+            )?;
             rewards.push(r.reward);
             outcomes.push(r.outcome);
         }
@@ -388,20 +480,39 @@ fn run_trial<T: ContextualTask>(
                 cause,
             })?;
         max_kl = max_kl.max(report.kl);
+        max_policy_kl = max_policy_kl.max(report.gaussian_kl);
         floor_updates += usize::from(report.covariance_floor_applied);
+        floored_directions += report.covariance_floor_directions;
+        *statuses
+            .entry(status_name(report.solver_status))
+            .or_insert(0) += 1;
+        ess += report.effective_sample_size.unwrap_or(f64::NAN);
     }
     let ev = evaluate(task, alg.policy(), test_contexts, seed, trial)?;
     Ok(TrialOutcome {
         curve,
         mean_reward: ev.mean_reward,
         outcome_entropy: ev.outcome_entropy,
+        between_context_spread: ev.between_spread,
+        within_context_spread: ev.within_spread,
         entropy_contexts: ev.entropy_contexts,
         returned: ev.returned,
         policy_entropy: alg.policy().entropy(),
         outcomes: ev.outcomes,
         max_kl,
         floor_updates,
+        floored_directions,
+        statuses,
+        mean_ess: ess / iterations.max(1) as f64,
+        max_policy_kl,
     })
+}
+
+fn status_name(s: empowered::SolverStatus) -> String {
+    serde_json::to_value(s)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_else(|| format!("{s:?}"))
 }
 
 /// Runs every setting's trials on one task (jobs in parallel; each job's streams depend
@@ -449,6 +560,8 @@ pub fn run_task<T: ContextualTask>(
                 label: s.label(),
                 mean_reward,
                 outcome_entropy: stat(v, |o| o.outcome_entropy),
+                between_context_spread: stat(v, |o| o.between_context_spread),
+                within_context_spread: stat(v, |o| o.within_context_spread),
                 returned: stat(v, |o| o.returned),
                 policy_entropy: stat(v, |o| o.policy_entropy),
                 entropy_contexts: v.iter().map(|o| o.entropy_contexts as f64).sum::<f64>()
@@ -459,6 +572,16 @@ pub fn run_task<T: ContextualTask>(
                 max_kl: v.iter().map(|o| o.max_kl).fold(0.0, f64::max),
                 floor_share: v.iter().map(|o| o.floor_updates).sum::<usize>() as f64
                     / (v.len() * iterations).max(1) as f64,
+                floor_directions: v.iter().map(|o| o.floored_directions).sum::<usize>() as f64
+                    / (v.len() * iterations).max(1) as f64,
+                statuses: v.iter().fold(BTreeMap::new(), |mut acc, o| {
+                    for (k, n) in &o.statuses {
+                        *acc.entry(k.clone()).or_insert(0) += n;
+                    }
+                    acc
+                }),
+                mean_ess: v.iter().map(|o| o.mean_ess).sum::<f64>() / v.len().max(1) as f64,
+                max_policy_kl: v.iter().map(|o| o.max_policy_kl).fold(0.0, f64::max),
             }
         })
         .collect();
@@ -519,13 +642,13 @@ fn markdown(results: &[TaskResults], trials: usize, iterations: &[usize]) -> Str
     let mut s = String::from("# Contextual REPS vs contextual Empowered Skills\n\n");
     for (r, it) in results.iter().zip(iterations) {
         s += &format!(
-            "## {}\n\n{trials} trials × {it} iterations × {SAMPLES} contexts; evaluated on {TEST_CONTEXTS} held-out contexts × {SAMPLES_PER_TEST_CONTEXT} samples (mean ± sample std over trials). Initial policy: reward {:.3}, per-context outcome entropy {:.2}, returned {:.1} %.\n\n",
+            "## {}\n\n{trials} trials × {it} iterations × {SAMPLES} contexts; evaluated on {TEST_CONTEXTS} held-out contexts × {SAMPLES_PER_TEST_CONTEXT} samples. Reward, returned and policy entropy: mean ± sample std over trials; outcome entropy: mean ± standard error over trials. Initial policy: reward {:.3}, per-context outcome entropy {:.2}, returned {:.1} %.\n\n",
             r.task,
             r.initial_reward,
             r.initial_entropy,
             100.0 * r.initial_returned
         );
-        s += "| setting | mean reward | per-context outcome entropy (contexts) | returned | policy entropy | share of cREPS's reward gain | max KL | floor active |\n|---|---|---|---|---|---|---|---|\n";
+        s += "| setting | mean reward | per-context outcome entropy ± se (contexts) | returned | policy entropy | share of cREPS's reward gain | max KL | floor active |\n|---|---|---|---|---|---|---|---|\n";
         for row in &r.rows {
             s += &format!(
                 "| {} | {} ± {} | {:.2} ± {:.2} ({:.1}) | {:.1} ± {:.1} % | {:.1} ± {:.1} | {:.1} % | {:.4} | {:.0} % |\n",
@@ -533,7 +656,7 @@ fn markdown(results: &[TaskResults], trials: usize, iterations: &[usize]) -> Str
                 sig(row.mean_reward.mean),
                 sig(row.mean_reward.std),
                 row.outcome_entropy.mean,
-                row.outcome_entropy.std,
+                row.outcome_entropy.se,
                 row.entropy_contexts,
                 100.0 * row.returned.mean,
                 100.0 * row.returned.std,
@@ -544,7 +667,32 @@ fn markdown(results: &[TaskResults], trials: usize, iterations: &[usize]) -> Str
                 100.0 * row.floor_share
             );
         }
-        s += &format!("\nClaim: {}\n\n", r.check);
+        s += &format!(
+            "\nClaim: {}\n\nPer setting, over all updates of all trials:\n\n",
+            r.check
+        );
+        for row in &r.rows {
+            let total: usize = row.statuses.values().sum();
+            let statuses: Vec<String> = row
+                .statuses
+                .iter()
+                .map(|(k, n)| format!("{k} {:.0} %", 100.0 * *n as f64 / total.max(1) as f64))
+                .collect();
+            s += &format!(
+                "- {}: outcomes of different test contexts {:.3} ± {:.3} apart (RMS from their grand mean), within a context {:.4} ± {:.4} (RMS, outcome units); dual {}; covariance floor acted in {:.0} % of updates ({:.2} eigen-directions raised on average); effective sample size {:.1}; largest E_c KL of a fitted policy {:.3}\n",
+                row.label,
+                row.between_context_spread.mean,
+                row.between_context_spread.std,
+                row.within_context_spread.mean,
+                row.within_context_spread.std,
+                statuses.join(", "),
+                100.0 * row.floor_share,
+                row.floor_directions,
+                row.mean_ess,
+                row.max_policy_kl
+            );
+        }
+        s += &format!("\nWall time of the task's runs: {:.1} s.\n\n", r.seconds);
     }
     s
 }
@@ -670,7 +818,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<ReproduceReport, ExperimentE
     std::fs::create_dir_all(&opts.out)
         .map_err(|e| ExperimentError::Io(format!("creating {}: {e}", opts.out.display())))?;
     let reaching = ContextualReaching::new(ContextualReachingConfig::default())?;
-    let tt = ContextualTableTennis::new(ContextualTableTennisConfig::default())?;
+    let tt = ContextualTableTennis::new(table_tennis_config())?;
     if opts.progress {
         eprintln!(
             "contextual reaching: {} settings × {trials} trials × {it_reaching} iterations",

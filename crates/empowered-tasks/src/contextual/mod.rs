@@ -94,14 +94,17 @@ pub trait ContextualTask: Send + Sync {
     fn initial_mean(&self) -> Vec<f64>;
     /// Standard deviations of the initial search distribution.
     fn initial_std(&self) -> Vec<f64>;
-    /// One rollout of θ in context c. Errors on bad input (wrong lengths, non-finite
-    /// values, a context outside the region); a failed rollout is an `Ok` with `failure`.
-    fn rollout(&self, theta: &[f64], context: &[f64]) -> Result<Rollout, TaskError>;
+    /// One rollout of θ in context c; `seed` drives the task's own noise (for table
+    /// tennis: the ball gun's scatter around the context's launch), so a rollout is a
+    /// function of (θ, c, seed). Errors on bad input (wrong lengths, non-finite values, a
+    /// context outside the region); a failed rollout is an `Ok` with `failure`.
+    fn rollout(&self, theta: &[f64], context: &[f64], seed: u64) -> Result<Rollout, TaskError>;
     /// One rollout with its trace.
     fn rollout_with_trace(
         &self,
         theta: &[f64],
         context: &[f64],
+        seed: u64,
     ) -> Result<(Rollout, Self::Trace), TaskError>;
 }
 

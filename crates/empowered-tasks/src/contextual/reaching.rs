@@ -5,9 +5,9 @@
 //! ```
 //! use empowered_tasks::contextual::{ContextualReaching, ContextualReachingConfig, ContextualTask};
 //! let task = ContextualReaching::new(ContextualReachingConfig::default()).unwrap();
-//! let r = task.rollout(&task.initial_mean(), &[4.0, 1.0]).unwrap();
+//! let r = task.rollout(&task.initial_mean(), &[4.0, 1.0], 0).unwrap();
 //! assert_eq!(r.outcome.len(), 2);
-//! assert!(task.rollout(&task.initial_mean(), &[40.0, 1.0]).is_err()); // outside the box
+//! assert!(task.rollout(&task.initial_mean(), &[40.0, 1.0], 0).is_err()); // outside the box
 //! ```
 
 use serde::{Deserialize, Serialize};
@@ -87,13 +87,16 @@ impl ContextualTask for ContextualReaching {
     fn initial_std(&self) -> Vec<f64> {
         self.task.initial_std()
     }
-    fn rollout(&self, theta: &[f64], context: &[f64]) -> Result<Rollout, TaskError> {
-        self.rollout_with_trace(theta, context).map(|(r, _)| r)
+    /// Reaching is deterministic: `seed` is unused.
+    fn rollout(&self, theta: &[f64], context: &[f64], seed: u64) -> Result<Rollout, TaskError> {
+        self.rollout_with_trace(theta, context, seed)
+            .map(|(r, _)| r)
     }
     fn rollout_with_trace(
         &self,
         theta: &[f64],
         context: &[f64],
+        _seed: u64,
     ) -> Result<(Rollout, ReachingTrace), TaskError> {
         check_context(self.name(), &self.region, context)?;
         self.task

@@ -2,6 +2,9 @@
 //! ball-gun range of launch positions and velocities.
 //!
 //! Context: the ball's launch state (x, y, z, v_x, v_y, v_z); outcome: the landing point.
+//! The ball gun's noise (`table_tennis.ball_gun.position_noise` and `velocity_noise`, off
+//! by default) scatters the actual launch around the context's, drawn from the rollout's
+//! seed: the context is the launch the robot is told, the noise what it cannot know.
 //! The stroke is the one the player plans for the nominal ball (see
 //! [`crate::table_tennis::task`]); θ = (goals, goal velocities) of its DMPs, so a
 //! contextual policy moves the hitting state with the ball.
@@ -10,10 +13,13 @@
 //! use empowered_tasks::contextual::{ContextualTableTennis, ContextualTableTennisConfig, ContextualTask};
 //! let task = ContextualTableTennis::new(ContextualTableTennisConfig::default()).unwrap();
 //! let nominal = task.nominal_context();
-//! let r = task.rollout(&task.initial_mean(), &nominal).unwrap();
+//! let r = task.rollout(&task.initial_mean(), &nominal, 0).unwrap();
 //! assert!(r.failure.is_none() && r.reward > 19.0);
 //! ```
 
+use rand::rngs::ChaCha8Rng;
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
 use super::{check_context, ContextRegion, ContextualTask};
@@ -25,7 +31,8 @@ use crate::task::{OutcomeRegion, Rollout, Task, TaskError};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ContextualTableTennisConfig {
-    /// Robot, physics, player and reward (the ball gun's noise is unused).
+    /// Robot, physics, player and reward; the ball gun's noise levels scatter the launch
+    /// around the context's (its `variant` sets the nominal launch the range is centred on).
     pub table_tennis: TableTennisConfig,
     /// Half-widths of the launch-position range around the nominal launch, in m
     /// (*choice*: ±5 cm across, ±3 cm along and in height).
@@ -117,16 +124,17 @@ impl ContextualTask for ContextualTableTennis {
     fn initial_std(&self) -> Vec<f64> {
         self.task.initial_std()
     }
-    fn rollout(&self, theta: &[f64], context: &[f64]) -> Result<Rollout, TaskError> {
-        self.rollout_with_trace_flag(theta, context, false)
+    fn rollout(&self, theta: &[f64], context: &[f64], seed: u64) -> Result<Rollout, TaskError> {
+        self.rollout_with_trace_flag(theta, context, seed, false)
             .map(|(r, _)| r)
     }
     fn rollout_with_trace(
         &self,
         theta: &[f64],
         context: &[f64],
+        seed: u64,
     ) -> Result<(Rollout, TableTennisTrace), TaskError> {
-        self.rollout_with_trace_flag(theta, context, true)
+        self.rollout_with_trace_flag(theta, context, seed, true)
     }
 }
 
@@ -135,13 +143,24 @@ impl ContextualTableTennis {
         &self,
         theta: &[f64],
         context: &[f64],
+        seed: u64,
         record: bool,
     ) -> Result<(Rollout, TableTennisTrace), TaskError> {
         check_context(self.name(), &self.region, context)?;
-        let ball = Ball::new(
+        let mut ball = Ball::new(
             Vector3::new(context[0], context[1], context[2]),
             Vector3::new(context[3], context[4], context[5]),
         );
+        // The same draws, in the same order, as `BallGun::launch` around its nominal ball.
+        let gun = &self.task.config().ball_gun;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let normal = |std: f64| Normal::new(0.0, std).ok().filter(|_| std > 0.0);
+        if let Some(n) = normal(gun.position_noise) {
+            ball.position += Vector3::from_fn(|_, _| n.sample(&mut rng));
+        }
+        if let Some(n) = normal(gun.velocity_noise) {
+            ball.velocity += Vector3::from_fn(|_, _| n.sample(&mut rng));
+        }
         self.task.rollout_with_ball(theta, ball, record)
     }
 }
