@@ -21,6 +21,8 @@ Submodules: :mod:`empowered.tasks` (reaching, table tennis), :mod:`empowered.met
 
 from ._core import (
     CmaEs,
+    ContextualEmpoweredSkills,
+    ContextualReps,
     EmpoweredSkills,
     Gaussian,
     More,
@@ -32,6 +34,8 @@ from . import metrics, tasks
 
 __all__ = [
     "CmaEs",
+    "ContextualEmpoweredSkills",
+    "ContextualReps",
     "EmpoweredSkills",
     "Gaussian",
     "More",

@@ -13,6 +13,11 @@ use empowered::{
     MoreConfig, OutcomeSpace, Reps as RsReps, RepsConfig, SearchAlgorithm,
     UpdateReport as RsReport,
 };
+use empowered::contextual::{
+    ContextFeatures, ContextualBatch, ContextualEmpoweredConfig,
+    ContextualEmpoweredSkills as RsContextualEmpowered, ContextualReps as RsContextualReps,
+    ContextualRepsConfig, ContextualSearchAlgorithm, LinearGaussianPolicy,
+};
 use empowered_tasks::table_tennis::{TableTennisConfig, TableTennisTask};
 use empowered_tasks::{ReachingConfig, ReachingTask, Rollout, Task, TaskError};
 use numpy::ndarray::{Array1, Array2};
@@ -23,6 +28,7 @@ use pyo3::types::{PyBytes, PyDict, PyTuple};
 use rayon::prelude::*;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
+use std::sync::Arc;
 
 /// The largest number of float entries one call may allocate on a caller's request
 /// (`sample(n)`, a population): 2²⁸ doubles, 2 GiB.
@@ -723,6 +729,236 @@ impl EmpoweredSkills {
 algorithm_common!(EmpoweredSkills, RsEmpowered);
 
 // ------------------------------------------------------------------------------------
+// Contextual algorithms
+
+/// The policy features by name: "linear" (the context) or "quadratic" (and its products).
+fn context_features(name: &str) -> PyResult<ContextFeatures> {
+    match name {
+        "linear" => Ok(ContextFeatures::Linear),
+        "quadratic" => Ok(ContextFeatures::Quadratic),
+        other => Err(value_error(format!(
+            "features must be \"linear\" or \"quadratic\", got {other:?}"
+        ))),
+    }
+}
+
+fn contextual_policy(
+    distribution: &Gaussian,
+    context_dim: usize,
+    features: &str,
+) -> PyResult<LinearGaussianPolicy> {
+    LinearGaussianPolicy::with_features(
+        distribution.inner.clone(),
+        context_dim,
+        Arc::new(context_features(features)?),
+    )
+    .map_err(value_error)
+}
+
+fn contextual_ask<'py, A: ContextualSearchAlgorithm>(
+    py: Python<'py>,
+    alg: &mut A,
+    contexts: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let contexts = read_rows("contexts", contexts, Some(alg.policy().context_dim()))?;
+    check_alloc(contexts.len(), alg.policy().dim(), "ask(contexts)")?;
+    let rows = alg.ask(&contexts).map_err(value_error)?;
+    Ok(rows_to_array(py, &rows, alg.policy().dim()))
+}
+
+/// Methods both contextual classes have.
+macro_rules! contextual_common {
+    ($ty:ident) => {
+        #[pymethods]
+        impl $ty {
+            /// One θ per context: contexts (N, c) in, an (N, d) float64 array out.
+            fn ask<'py>(
+                &mut self,
+                py: Python<'py>,
+                contexts: &Bound<'py, PyAny>,
+            ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+                contextual_ask(py, &mut self.inner, contexts)
+            }
+            /// The mean a + A·φ(c) of π(θ | c), a (d,) array.
+            fn mean<'py>(
+                &self,
+                py: Python<'py>,
+                context: &Bound<'py, PyAny>,
+            ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+                let c = read_vector("context", context, Some(self.inner.policy().context_dim()))?;
+                let m = self.inner.policy().mean(&c).map_err(value_error)?;
+                Ok(vec_to_array(py, &m))
+            }
+            /// π(· | c) as a Gaussian.
+            fn conditional(&self, context: &Bound<'_, PyAny>) -> PyResult<Gaussian> {
+                let c = read_vector("context", context, Some(self.inner.policy().context_dim()))?;
+                let inner = self.inner.policy().conditional(&c).map_err(value_error)?;
+                Ok(Gaussian { inner })
+            }
+            /// The offset a, (d,).
+            #[getter]
+            fn offset<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+                vec_to_array(py, self.inner.policy().offset().as_slice())
+            }
+            /// The gain A, (d, features).
+            #[getter]
+            fn gain<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+                let g = self.inner.policy().gain();
+                let rows: Vec<Vec<f64>> = (0..g.nrows())
+                    .map(|r| g.row(r).iter().copied().collect())
+                    .collect();
+                rows_to_array(py, &rows, g.ncols())
+            }
+            /// The covariance Σ, (d, d).
+            #[getter]
+            fn cov<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+                let c = self.inner.policy().cov();
+                let rows: Vec<Vec<f64>> = (0..c.nrows())
+                    .map(|r| c.row(r).iter().copied().collect())
+                    .collect();
+                rows_to_array(py, &rows, c.ncols())
+            }
+            /// Entropy of π(· | c) in nats (the same for every c).
+            #[getter]
+            fn entropy(&self) -> f64 {
+                self.inner.policy().entropy()
+            }
+            #[getter]
+            fn dim(&self) -> usize {
+                self.inner.policy().dim()
+            }
+            #[getter]
+            fn context_dim(&self) -> usize {
+                self.inner.policy().context_dim()
+            }
+            /// The number of completed updates.
+            #[getter]
+            fn iteration(&self) -> usize {
+                self.inner.iteration()
+            }
+            #[getter]
+            fn name(&self) -> &'static str {
+                self.inner.name()
+            }
+            /// The resolved configuration, as a dict of keyword arguments.
+            #[getter]
+            fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+                to_python(py, self.inner.config())
+            }
+            fn __repr__(&self) -> String {
+                format!(
+                    "{}(dim={}, context_dim={}, iteration={})",
+                    stringify!($ty),
+                    self.inner.policy().dim(),
+                    self.inner.policy().context_dim(),
+                    self.inner.iteration()
+                )
+            }
+        }
+    };
+}
+
+/// Contextual REPS: a linear-Gaussian policy π(θ | c) = N(a + A·φ(c), Σ).
+#[pyclass(module = "empowered._core", name = "ContextualReps")]
+pub struct ContextualReps {
+    inner: RsContextualReps,
+}
+
+#[pymethods]
+impl ContextualReps {
+    #[new]
+    #[pyo3(signature = (distribution, context_dim, *, features="linear", **config))]
+    fn new(
+        py: Python<'_>,
+        distribution: &Gaussian,
+        context_dim: usize,
+        features: &str,
+        config: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
+        let policy = contextual_policy(distribution, context_dim, features)?;
+        let config: ContextualRepsConfig = config_from(py, "ContextualReps", config)?;
+        let inner = RsContextualReps::new(policy, config).map_err(value_error)?;
+        Ok(ContextualReps { inner })
+    }
+
+    /// Updates from thetas (N, d), their contexts (N, c) and rewards (N,).
+    fn tell(
+        &mut self,
+        py: Python<'_>,
+        thetas: &Bound<'_, PyAny>,
+        contexts: &Bound<'_, PyAny>,
+        rewards: &Bound<'_, PyAny>,
+    ) -> PyResult<UpdateReport> {
+        let alg = &mut self.inner;
+        let thetas = read_rows("thetas", thetas, Some(alg.policy().dim()))?;
+        let contexts = read_rows("contexts", contexts, Some(alg.policy().context_dim()))?;
+        let rewards = read_vector("rewards", rewards, Some(thetas.len()))?;
+        let inner = py
+            .detach(|| alg.tell(&ContextualBatch::new(&contexts, &thetas, &rewards)))
+            .map_err(value_error)?;
+        Ok(UpdateReport { inner })
+    }
+}
+contextual_common!(ContextualReps);
+
+/// Contextual Empowered Skills over the outcome box [lower, upper].
+#[pyclass(module = "empowered._core", name = "ContextualEmpoweredSkills")]
+pub struct ContextualEmpoweredSkills {
+    inner: RsContextualEmpowered,
+}
+
+#[pymethods]
+impl ContextualEmpoweredSkills {
+    #[new]
+    #[pyo3(signature = (distribution, context_dim, lower, upper, *, features="linear", **config))]
+    fn new(
+        py: Python<'_>,
+        distribution: &Gaussian,
+        context_dim: usize,
+        lower: &Bound<'_, PyAny>,
+        upper: &Bound<'_, PyAny>,
+        features: &str,
+        config: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
+        let policy = contextual_policy(distribution, context_dim, features)?;
+        let l = read_vector("lower", lower, None)?;
+        let u = read_vector("upper", upper, Some(l.len()))?;
+        let region = BoxRegion::new(l, u).map_err(value_error)?;
+        let config: ContextualEmpoweredConfig =
+            config_from(py, "ContextualEmpoweredSkills", config)?;
+        let inner = RsContextualEmpowered::new(policy, region, config).map_err(value_error)?;
+        Ok(ContextualEmpoweredSkills { inner })
+    }
+
+    /// Updates from thetas (N, d), their contexts (N, c), rewards (N,) and outcomes
+    /// (N, m) in the outcome region.
+    fn tell(
+        &mut self,
+        py: Python<'_>,
+        thetas: &Bound<'_, PyAny>,
+        contexts: &Bound<'_, PyAny>,
+        rewards: &Bound<'_, PyAny>,
+        outcomes: &Bound<'_, PyAny>,
+    ) -> PyResult<UpdateReport> {
+        let alg = &mut self.inner;
+        let thetas = read_rows("thetas", thetas, Some(alg.policy().dim()))?;
+        let n = thetas.len();
+        let contexts = read_rows("contexts", contexts, Some(alg.policy().context_dim()))?;
+        let rewards = read_vector("rewards", rewards, Some(n))?;
+        let outcomes = read_rows("outcomes", outcomes, None)?;
+        let inner = py
+            .detach(|| {
+                alg.tell(&ContextualBatch::with_outcomes(
+                    &contexts, &thetas, &rewards, &outcomes,
+                ))
+            })
+            .map_err(value_error)?;
+        Ok(UpdateReport { inner })
+    }
+}
+contextual_common!(ContextualEmpoweredSkills);
+
+// ------------------------------------------------------------------------------------
 // Tasks
 
 /// The rollout seed of sample `index` of iteration `iteration`, as the experiment runner
@@ -1008,6 +1244,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<More>()?;
     m.add_class::<CmaEs>()?;
     m.add_class::<EmpoweredSkills>()?;
+    m.add_class::<ContextualReps>()?;
+    m.add_class::<ContextualEmpoweredSkills>()?;
     m.add_class::<Reaching>()?;
     m.add_class::<TableTennis>()?;
     m.add_function(wrap_pyfunction!(gaussian_entropy, m)?)?;

@@ -569,22 +569,28 @@ mod tests {
         (r, psi, phi, nodes, log_w, kappa)
     }
 
-    #[test]
-    fn contextual_dual_gradient_matches_finite_differences() {
-        let (r, psi, phi, nodes, log_w, kappa) = problem();
-        let dual = ContextualDual {
-            r: &r,
-            psi: &psi,
+    /// The dual of [`problem`] with every term active.
+    fn dual_of(p: &Problem) -> ContextualDual<'_> {
+        let (r, psi, phi, nodes, log_w, kappa) = p;
+        ContextualDual {
+            r,
+            psi,
             outcome: Some(OutcomeTerm {
-                phi: &phi,
-                nodes: &nodes,
-                log_w: &log_w,
-                kappa: &kappa,
+                phi,
+                nodes,
+                log_w,
+                kappa,
                 hessian_nodes: None,
             }),
             beta: 0.7,
             epsilon: 0.4,
-        };
+        }
+    }
+
+    #[test]
+    fn contextual_dual_gradient_matches_finite_differences() {
+        let p = problem();
+        let dual = dual_of(&p);
         let x = [0.3f64.ln(), 0.2, -0.4, 1.5, -0.8, 0.3];
         let ev = dual.eval(&x, true);
         let h = 1e-6;
@@ -604,20 +610,8 @@ mod tests {
 
     #[test]
     fn contextual_dual_hessian_matches_finite_differences() {
-        let (r, psi, phi, nodes, log_w, kappa) = problem();
-        let dual = ContextualDual {
-            r: &r,
-            psi: &psi,
-            outcome: Some(OutcomeTerm {
-                phi: &phi,
-                nodes: &nodes,
-                log_w: &log_w,
-                kappa: &kappa,
-                hessian_nodes: None,
-            }),
-            beta: 0.7,
-            epsilon: 0.4,
-        };
+        let p = problem();
+        let dual = dual_of(&p);
         let x = [0.3f64.ln(), 0.2, -0.4, 1.5, -0.8, 0.3];
         let hess = dual.eval(&x, true).hessian.unwrap();
         let h = 1e-5;

@@ -557,12 +557,7 @@ impl ContextualEmpoweredSkills {
         config: ContextualEmpoweredConfig,
     ) -> Result<Self, Error> {
         config.validate()?;
-        let sigma0_chol = initial
-            .cov()
-            .clone()
-            .cholesky()
-            .ok_or_else(|| Error::NotPositiveDefinite("initial covariance".into()))?
-            .l();
+        let sigma0_chol = initial.noise.cholesky_factor().clone();
         Ok(ContextualEmpoweredSkills {
             value_features: Arc::new(config.value_features),
             config,

@@ -250,12 +250,7 @@ impl ContextualReps {
     /// Starts from `initial`, whose covariance becomes the Σ₀ of the covariance floor.
     pub fn new(initial: LinearGaussianPolicy, config: ContextualRepsConfig) -> Result<Self, Error> {
         config.validate()?;
-        let sigma0_chol = initial
-            .cov()
-            .clone()
-            .cholesky()
-            .ok_or_else(|| Error::NotPositiveDefinite("initial covariance".into()))?
-            .l();
+        let sigma0_chol = initial.noise.cholesky_factor().clone();
         Ok(ContextualReps {
             policy: initial,
             sigma0_chol,
