@@ -6,17 +6,17 @@
 //! representation. Bad input becomes `ValueError` with the Rust error's message; anything
 //! that can only be a bug of ours becomes `RuntimeError`.
 
+use empowered::contextual::{
+    ContextFeatures, ContextualBatch, ContextualEmpoweredConfig,
+    ContextualEmpoweredSkills as RsContextualEmpowered, ContextualReps as RsContextualReps,
+    ContextualRepsConfig, ContextualSearchAlgorithm, LinearGaussianPolicy,
+};
 use empowered::rng::{derive_seed, domain};
 use empowered::{
     Batch, BoxRegion, CmaEs as RsCmaEs, CmaEsConfig, EmpoweredConfig,
     EmpoweredSkills as RsEmpowered, Gaussian as RsGaussian, GaussianRepr, More as RsMore,
     MoreConfig, OutcomeSpace, Reps as RsReps, RepsConfig, SearchAlgorithm,
     UpdateReport as RsReport,
-};
-use empowered::contextual::{
-    ContextFeatures, ContextualBatch, ContextualEmpoweredConfig,
-    ContextualEmpoweredSkills as RsContextualEmpowered, ContextualReps as RsContextualReps,
-    ContextualRepsConfig, ContextualSearchAlgorithm, LinearGaussianPolicy,
 };
 use empowered_tasks::table_tennis::{TableTennisConfig, TableTennisTask};
 use empowered_tasks::{ReachingConfig, ReachingTask, Rollout, Task, TaskError};

@@ -25,40 +25,68 @@
 //! of REPS's reward improvement.
 //!
 //! **Settings.** ε = 0.5, value features quadratic, policy features linear in the context,
-//! 20 joint features, a 32×32 outcome grid per context. β: the values of the
+//! 20 joint features, a 32×32 outcome grid per context; the conditional fit's default
+//! regulariser (ridge of one pseudo-sample per feature toward the previous gain, the plain
+//! fit's covariance floor κ = 1e-14 of Σ₀; `docs/contextual.md` §3). β: the values of the
 //! non-contextual reproductions, [`super::reaching::BETAS`] and
-//! [`super::table_tennis::BETAS`], not tuned here. Iterations: 75 (reaching) and 100
+//! [`super::table_tennis::BETAS`], not tuned here. Table tennis: the gun noise and the
+//! reward of `reproduce table-tennis` ([`table_tennis_config`]); the noise of rollout i of
+//! iteration t comes from `(seed, TRAIN_ROLLOUTS, trial, t, i)`, that of the evaluation
+//! from `(seed, EVALUATION_ROLLOUTS, trial, j, s)`. Iterations: 75 (reaching) and 100
 //! (table tennis), as the thesis's experiments.
 //!
-//! ## Results (seed 2017, 5 trials)
+//! ## Results (seed 2017, 5 trials; 2026-12-15)
 //!
-//! 248 s of CPU in all (on this shared machine 22 min of wall time at 18 % of one core;
-//! about 2 min on two free cores), 14 MB peak. Per-context outcome entropy (nats) and
-//! share of contextual REPS's reward improvement:
+//! 243–266 s of CPU in three identical runs (the tables agree to the last digit), 15 MB
+//! peak; wall time 6:10, 9:39 and 10:22 on this 2-core machine while two other engineers
+//! were building (the process got 0.39–0.72 of a core), so an estimated 2–2½ min on two
+//! free cores (CPU time / 2; not measured: the machine was never free).
+//! Per-context outcome entropy (nats, mean ± standard error over trials) and share of
+//! contextual REPS's reward improvement over the initial policy:
 //!
 //! | task | cREPS | cES β₁ | cES β₂ | cES β₃ |
 //! |---|---|---|---|---|
-//! | reaching (β = 30, 300, 3000) | −14.26 ± 0.76 | −13.34 ± 1.44, 100.0 % | −12.14 ± 3.90, 100.1 % | −6.26 ± 3.95, 100.0 % |
-//! | table tennis (β = 0.3, 0.5, 3) | −19.11 ± 0.21 | −19.16 ± 0.20, 98.1 % | −19.16 ± 0.11, 82.6 % | −19.06 ± 0.15, 78.9 % |
+//! | reaching (β = 100, 1000, 10000) | −10.18 ± 0.57 | −9.14 ± 0.43, 100.1 % | −6.21 ± 1.07, 100.1 % | −1.14 ± 0.25, 99.6 % |
+//! | table tennis (β = 1, 2.5, 4) | −7.14 ± 0.08 | −5.71 ± 0.64, 4.0 % | −5.52 ± 0.54, −26.7 % | −4.58 ± 0.89, −35.1 % |
 //!
-//! The claim fails on both tasks. Reaching: the entropy rises with β at no reward cost,
-//! but at the middle β by 2.1 nats, 1.2 standard errors (the trials' spread is large,
-//! ±3.9 nats). Table tennis: the three β leave the entropy where contextual REPS has it;
-//! the linear policy misses about 14 % of the held-out balls, and a miss (reward ≈ 0)
-//! against a return (≈ 17) makes the batch's reward spread far larger than in the
-//! non-contextual experiment, whose β these are. More important, the covariance floor
-//! decides the table-tennis result: in a separate run of one trial at β = 0.5 (the
-//! `contextual_solver_stats` example) it acted in 89 of 100 updates, from update 11 on,
-//! raising 11–13 of the 18 directions to δ·Σ₀. The weighted regression on (1, c) uses 7
-//! regressors of a 50-sample batch with a few tens of effective samples, so its residual
-//! covariance is likely (nearly) rank-deficient in 18 dimensions — the probable reason —
-//! and the floor then sets the exploration in those directions for every setting alike. (The "floor active" column was
-//! added after the run above.) A floored direction stays floored, since its samples no
-//! longer spread. On reaching the floor acted in 68 of 75 updates at β = 300 (17 of 30
-//! directions at the end). A diagnostic run at larger β on table tennis
-//! (`contextual_beta_sweep`, 2 trials: β = 10 and 100 give entropies −19.12 and −19.08
-//! against −18.90 for contextual REPS, 60 % of the balls returned against 90 %) only lost
-//! reward.
+//! **Reaching: the claim passes.** At β = 1000 the per-context entropy lies 3.96 nats above
+//! contextual REPS's (3.3 standard errors) at 100.1 % of its reward improvement; the
+//! entropy rises with β, and the middle joint spreads along an arc for each held-out target
+//! (RMS spread within a target 5 mm for cREPS, 15 mm, 83 mm and 39 cm for the three β).
+//!
+//! **Table tennis: the entropy part passes (+1.62 nats, 3.0 standard errors), the reward
+//! part fails**: contextual REPS raises the reward from 2.76 to 7.00 (83 % of the held-out
+//! balls returned), contextual Empowered Skills keeps 4 %, −27 % and −35 % of that gain
+//! (76 %, 70 %, 68 % returned). The evidence points at the joint features, not at the
+//! regulariser: their context factors κ_l(c), with the thesis's median rule applied in the
+//! 6-D standardised ball-state space, have widths of 2.7–4.2 standard deviations and take
+//! values 0.42–0.81 over a batch (10th–90th percentile; `contextual_solver_stats`), so
+//! p̂(o | c) is nearly the same density for every ball of a batch and the feature matching
+//! constrains mostly the *marginal* landing density. The entropy term is then raised as
+//! much by landing different balls in different places (the gain A does that at no cost
+//! in the dual) as by spreading each ball's landings, and under the steep reward
+//! min(1/(d + 0.05), 20) landing a ball 0.5 m from the target forfeits nearly all of its
+//! reward. The landing figure shows it: contextual REPS lands four held-out balls together
+//! near the target, β = 2.5 lands them up to a metre apart along the table's edges, each
+//! ball's landings still within about a centimetre. TT_SPREADS On reaching the 2-D contexts
+//! give factors 0.21–0.94, and there the spread of the middle joint *between* targets even
+//! falls with β (0.40, 0.37, 0.34, 0.32 m RMS) while the spread within a target grows: the
+//! conditional entropy is what grows. The dual's statuses on table
+//! tennis: converged in 99 / 88 / 76 % of the updates (fallback, i.e. the η repair after
+//! an early stop, 1 / 5 / 11 %; the rest at the iteration limit); cREPS 100 %.
+//!
+//! **The covariance floor** (κ = 1e-14 of Σ₀) acted in 81 % of the updates on reaching
+//! (9.2 of 30 directions raised on average) and 74–75 % on table tennis (4.3–4.4 of 18),
+//! in every setting alike (the per-setting averages differ by ≤ 0.1 direction), in one trial
+//! per task (`contextual_solver_stats`, β = 1000 and 2.5) from update 14 (24) on, rising to
+//! 10 of 30 directions by update 26 and 13–16 at the end (table tennis: 6–9 of 18): with an effective sample size of 24–26 for 30 (18) parameters the weighted
+//! fit shrinks the barely sampled directions by orders of magnitude per update until they
+//! reach κ, the same regime as the non-contextual fit (ARCHITECTURE.md). It fixes the
+//! absolute policy entropy (−242 to −245 nats on reaching, −269 to −275 on table tennis,
+//! for all settings), not the comparison. The KL bound on the weights holds in every update
+//! (max 0.5000); the fitted policy's E_c KL to the previous one reaches 16 (reaching) and
+//! 8–58 (table tennis) in single updates, the usual gap between the sample-based bound and
+//! the weighted maximum-likelihood fit, made larger here by the collapsing directions.
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -161,9 +189,10 @@ pub struct TrialOutcome {
     pub mean_reward: f64,
     /// Mean over test contexts of the per-context outcome entropy.
     pub outcome_entropy: f64,
-    /// RMS distance of the test contexts' mean outcomes from their grand mean.
+    /// RMS distance of the test contexts' mean outcomes from their grand mean (successful
+    /// rollouts of the contexts the entropy averages over).
     pub between_context_spread: f64,
-    /// RMS distance of the outcomes from their test context's mean.
+    /// RMS distance of the successful outcomes from their test context's mean.
     pub within_context_spread: f64,
     /// Test contexts with at least [`MIN_SUCCESSES`] successful rollouts (those the
     /// entropy averages over).
@@ -330,6 +359,7 @@ fn evaluate<T: ContextualTask>(
     let mut entropy = 0.0;
     let mut used = 0usize;
     let mut outcomes = Vec::with_capacity(contexts.len());
+    let mut successes = Vec::with_capacity(contexts.len());
     for (j, c) in contexts.iter().enumerate() {
         let cond = policy.conditional(c)?;
         let mut os = Vec::with_capacity(SAMPLES_PER_TEST_CONTEXT);
@@ -361,10 +391,11 @@ fn evaluate<T: ContextualTask>(
         if good.len() >= MIN_SUCCESSES {
             entropy += gaussian_fit_entropy(&good);
             used += 1;
+            successes.push(good);
         }
         outcomes.push(os);
     }
-    let (between_spread, within_spread) = spreads(&outcomes);
+    let (between_spread, within_spread) = spreads(&successes);
     Ok(Evaluation {
         between_spread,
         within_spread,
@@ -382,7 +413,8 @@ fn evaluate<T: ContextualTask>(
 
 /// The RMS distance of the test contexts' mean outcomes from their grand mean (how far
 /// apart different contexts' outcomes lie), and the RMS distance of each outcome from its
-/// context's mean (the spread within a context), over all rollouts.
+/// context's mean (the spread within a context), over the successful rollouts of the
+/// contexts the entropy averages over (a failure's outcome is a stand-in).
 fn spreads(outcomes: &[Vec<Vec<f64>>]) -> (f64, f64) {
     let mean_of = |os: &[&Vec<f64>]| -> Vec<f64> {
         let d = os.first().map_or(0, |o| o.len());
@@ -679,7 +711,7 @@ fn markdown(results: &[TaskResults], trials: usize, iterations: &[usize]) -> Str
                 .map(|(k, n)| format!("{k} {:.0} %", 100.0 * *n as f64 / total.max(1) as f64))
                 .collect();
             s += &format!(
-                "- {}: outcomes of different test contexts {:.3} ± {:.3} apart (RMS from their grand mean), within a context {:.4} ± {:.4} (RMS, outcome units); dual {}; covariance floor acted in {:.0} % of updates ({:.2} eigen-directions raised on average); effective sample size {:.1}; largest E_c KL of a fitted policy {:.3}\n",
+                "- {}: outcomes of different test contexts {:.3} ± {:.3} apart (RMS from their grand mean), within a context {:.4} ± {:.4} (RMS over successful rollouts, outcome units); dual {}; covariance floor acted in {:.0} % of updates ({:.2} eigen-directions raised on average); effective sample size {:.1}; largest E_c KL of a fitted policy {:.3}\n",
                 row.label,
                 row.between_context_spread.mean,
                 row.between_context_spread.std,
