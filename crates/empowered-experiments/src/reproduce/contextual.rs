@@ -37,9 +37,9 @@
 //!
 //! ## Results (seed 2017, 5 trials; 2026-12-15)
 //!
-//! 243–266 s of CPU in three identical runs (the tables agree to the last digit), 15 MB
-//! peak; wall time 6:10, 9:39 and 10:22 on this 2-core machine while two other engineers
-//! were building (the process got 0.39–0.72 of a core), so an estimated 2–2½ min on two
+//! 236–266 s of CPU in four runs whose tables agree to the last digit, 15 MB peak; wall
+//! time 6:10, 9:39, 10:22 and 10:42 on this 2-core machine while two other engineers were
+//! building (the process got 0.37–0.72 of a core), so an estimated 2–2½ min on two
 //! free cores (CPU time / 2; not measured: the machine was never free).
 //! Per-context outcome entropy (nats, mean ± standard error over trials) and share of
 //! contextual REPS's reward improvement over the initial policy:
@@ -67,8 +67,11 @@
 //! in the dual) as by spreading each ball's landings, and under the steep reward
 //! min(1/(d + 0.05), 20) landing a ball 0.5 m from the target forfeits nearly all of its
 //! reward. The landing figure shows it: contextual REPS lands four held-out balls together
-//! near the target, β = 2.5 lands them up to a metre apart along the table's edges, each
-//! ball's landings still within about a centimetre. TT_SPREADS On reaching the 2-D contexts
+//! near the target, β = 2.5 lands them up to a metre apart along the table's edges. Over all
+//! trials (successful returns of the held-out balls): the RMS distance of the balls' mean
+//! landing points from their grand mean grows from 0.10 m (cREPS) to 0.25, 0.39 and 0.39 m,
+//! far more than the spread of each ball's own landings, which grows from 1.2 cm to 5.5,
+//! 5.1 and 11 cm (trial-to-trial std 8, 4 and 15 cm). On reaching the 2-D contexts
 //! give factors 0.21–0.94, and there the spread of the middle joint *between* targets even
 //! falls with β (0.40, 0.37, 0.34, 0.32 m RMS) while the spread within a target grows: the
 //! conditional entropy is what grows. The dual's statuses on table
