@@ -25,41 +25,73 @@
 //! of REPS's reward improvement.
 //!
 //! **Settings.** ε = 0.5, value features quadratic, policy features linear in the context,
-//! 20 joint features, a 32×32 outcome grid per context. β: the values of the
+//! 20 joint features, a 32×32 outcome grid per context; the conditional fit's default
+//! regulariser (ridge of one pseudo-sample per feature toward the previous gain, the plain
+//! fit's covariance floor κ = 1e-14 of Σ₀; `docs/contextual.md` §3). β: the values of the
 //! non-contextual reproductions, [`super::reaching::BETAS`] and
-//! [`super::table_tennis::BETAS`], not tuned here. Iterations: 75 (reaching) and 100
+//! [`super::table_tennis::BETAS`], not tuned here. Table tennis: the gun noise and the
+//! reward of `reproduce table-tennis` ([`table_tennis_config`]); the noise of rollout i of
+//! iteration t comes from `(seed, TRAIN_ROLLOUTS, trial, t, i)`, that of the evaluation
+//! from `(seed, EVALUATION_ROLLOUTS, trial, j, s)`. Iterations: 75 (reaching) and 100
 //! (table tennis), as the thesis's experiments.
 //!
-//! ## Results (seed 2017, 5 trials)
+//! ## Results (seed 2017, 5 trials; 2026-12-15)
 //!
-//! 248 s of CPU in all (on this shared machine 22 min of wall time at 18 % of one core;
-//! about 2 min on two free cores), 14 MB peak. Per-context outcome entropy (nats) and
-//! share of contextual REPS's reward improvement:
+//! 236–266 s of CPU in four runs whose tables agree to the last digit, 15 MB peak; wall
+//! time 6:10, 9:39, 10:22 and 10:42 on this 2-core machine while two other engineers were
+//! building (the process got 0.37–0.72 of a core), so an estimated 2–2½ min on two
+//! free cores (CPU time / 2; not measured: the machine was never free).
+//! Per-context outcome entropy (nats, mean ± standard error over trials) and share of
+//! contextual REPS's reward improvement over the initial policy:
 //!
 //! | task | cREPS | cES β₁ | cES β₂ | cES β₃ |
 //! |---|---|---|---|---|
-//! | reaching (β = 30, 300, 3000) | −14.26 ± 0.76 | −13.34 ± 1.44, 100.0 % | −12.14 ± 3.90, 100.1 % | −6.26 ± 3.95, 100.0 % |
-//! | table tennis (β = 0.3, 0.5, 3) | −19.11 ± 0.21 | −19.16 ± 0.20, 98.1 % | −19.16 ± 0.11, 82.6 % | −19.06 ± 0.15, 78.9 % |
+//! | reaching (β = 100, 1000, 10000) | −10.18 ± 0.57 | −9.14 ± 0.43, 100.1 % | −6.21 ± 1.07, 100.1 % | −1.14 ± 0.25, 99.6 % |
+//! | table tennis (β = 1, 2.5, 4) | −7.14 ± 0.08 | −5.71 ± 0.64, 4.0 % | −5.52 ± 0.54, −26.7 % | −4.58 ± 0.89, −35.1 % |
 //!
-//! The claim fails on both tasks. Reaching: the entropy rises with β at no reward cost,
-//! but at the middle β by 2.1 nats, 1.2 standard errors (the trials' spread is large,
-//! ±3.9 nats). Table tennis: the three β leave the entropy where contextual REPS has it;
-//! the linear policy misses about 14 % of the held-out balls, and a miss (reward ≈ 0)
-//! against a return (≈ 17) makes the batch's reward spread far larger than in the
-//! non-contextual experiment, whose β these are. More important, the covariance floor
-//! decides the table-tennis result: in a separate run of one trial at β = 0.5 (the
-//! `contextual_solver_stats` example) it acted in 89 of 100 updates, from update 11 on,
-//! raising 11–13 of the 18 directions to δ·Σ₀. The weighted regression on (1, c) uses 7
-//! regressors of a 50-sample batch with a few tens of effective samples, so its residual
-//! covariance is likely (nearly) rank-deficient in 18 dimensions — the probable reason —
-//! and the floor then sets the exploration in those directions for every setting alike. (The "floor active" column was
-//! added after the run above.) A floored direction stays floored, since its samples no
-//! longer spread. On reaching the floor acted in 68 of 75 updates at β = 300 (17 of 30
-//! directions at the end). A diagnostic run at larger β on table tennis
-//! (`contextual_beta_sweep`, 2 trials: β = 10 and 100 give entropies −19.12 and −19.08
-//! against −18.90 for contextual REPS, 60 % of the balls returned against 90 %) only lost
-//! reward.
+//! **Reaching: the claim passes.** At β = 1000 the per-context entropy lies 3.96 nats above
+//! contextual REPS's (3.3 standard errors) at 100.1 % of its reward improvement; the
+//! entropy rises with β, and the middle joint spreads along an arc for each held-out target
+//! (RMS spread within a target 5 mm for cREPS, 15 mm, 83 mm and 39 cm for the three β).
+//!
+//! **Table tennis: the entropy part passes (+1.62 nats, 3.0 standard errors), the reward
+//! part fails**: contextual REPS raises the reward from 2.76 to 7.00 (83 % of the held-out
+//! balls returned), contextual Empowered Skills keeps 4 %, −27 % and −35 % of that gain
+//! (76 %, 70 %, 68 % returned). The evidence points at the joint features, not at the
+//! regulariser: their context factors κ_l(c), with the thesis's median rule applied in the
+//! 6-D standardised ball-state space, have widths of 2.7–4.2 standard deviations and take
+//! values 0.42–0.81 over a batch (10th–90th percentile; `contextual_solver_stats`), so
+//! p̂(o | c) is nearly the same density for every ball of a batch and the feature matching
+//! constrains mostly the *marginal* landing density. The entropy term is then raised as
+//! much by landing different balls in different places (the gain A does that at no cost
+//! in the dual) as by spreading each ball's landings, and under the steep reward
+//! min(1/(d + 0.05), 20) landing a ball 0.5 m from the target forfeits nearly all of its
+//! reward. The landing figure shows it: contextual REPS lands four held-out balls together
+//! near the target, β = 2.5 lands them up to a metre apart along the table's edges. Over all
+//! trials (successful returns of the held-out balls): the RMS distance of the balls' mean
+//! landing points from their grand mean grows from 0.10 m (cREPS) to 0.25, 0.39 and 0.39 m,
+//! far more than the spread of each ball's own landings, which grows from 1.2 cm to 5.5,
+//! 5.1 and 11 cm (trial-to-trial std 8, 4 and 15 cm). On reaching the 2-D contexts
+//! give factors 0.21–0.94, and there the spread of the middle joint *between* targets even
+//! falls with β (0.40, 0.37, 0.34, 0.32 m RMS) while the spread within a target grows: the
+//! conditional entropy is what grows. The dual's statuses on table
+//! tennis: converged in 99 / 88 / 76 % of the updates (fallback, i.e. the η repair after
+//! an early stop, 1 / 5 / 11 %; the rest at the iteration limit); cREPS 100 %.
+//!
+//! **The covariance floor** (κ = 1e-14 of Σ₀) acted in 81 % of the updates on reaching
+//! (9.2 of 30 directions raised on average) and 74–75 % on table tennis (4.3–4.4 of 18),
+//! in every setting alike (the per-setting averages differ by ≤ 0.1 direction), in one trial
+//! per task (`contextual_solver_stats`, β = 1000 and 2.5) from update 14 (24) on, rising to
+//! 10 of 30 directions by update 26 and 13–16 at the end (table tennis: 6–9 of 18): with an effective sample size of 24–26 for 30 (18) parameters the weighted
+//! fit shrinks the barely sampled directions by orders of magnitude per update until they
+//! reach κ, the same regime as the non-contextual fit (ARCHITECTURE.md). It fixes the
+//! absolute policy entropy (−242 to −245 nats on reaching, −269 to −275 on table tennis,
+//! for all settings), not the comparison. The KL bound on the weights holds in every update
+//! (max 0.5000); the fitted policy's E_c KL to the previous one reaches 16 (reaching) and
+//! 8–58 (table tennis) in single updates, the usual gap between the sample-based bound and
+//! the weighted maximum-likelihood fit, made larger here by the collapsing directions.
 
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use empowered::contextual::{
@@ -77,6 +109,7 @@ use empowered_tasks::contextual::{
     ContextRegion, ContextualReaching, ContextualReachingConfig, ContextualTableTennis,
     ContextualTableTennisConfig, ContextualTask,
 };
+use empowered_tasks::table_tennis::LostReturn;
 use rand::RngExt;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -95,6 +128,22 @@ pub mod tags {
     pub const EVALUATION: u64 = 103;
     /// The algorithms' sampling seeds.
     pub const ALGORITHM: u64 = 104;
+    /// The task's own noise (the ball gun's scatter) in training rollouts.
+    pub const TRAIN_ROLLOUTS: u64 = 105;
+    /// The task's own noise in the evaluation's rollouts.
+    pub const EVALUATION_ROLLOUTS: u64 = 106;
+}
+
+/// The contextual table-tennis task of the experiment: the ball gun's velocity noise and
+/// the reward of `reproduce table-tennis` ([`super::table_tennis::GUN_VELOCITY_NOISE`]
+/// on top of each context's launch, reward `min(1/(d + 0.05), 20)`, a ball lost off the
+/// table earns the miss reward), the default ball-gun range.
+pub fn table_tennis_config() -> ContextualTableTennisConfig {
+    let mut c = ContextualTableTennisConfig::default();
+    c.table_tennis.ball_gun.velocity_noise = super::table_tennis::GUN_VELOCITY_NOISE;
+    c.table_tennis.reward_offset = super::table_tennis::REWARD_OFFSET;
+    c.table_tennis.lost_return = LostReturn::Miss;
+    c
 }
 
 /// Held-out test contexts per task.
@@ -143,6 +192,11 @@ pub struct TrialOutcome {
     pub mean_reward: f64,
     /// Mean over test contexts of the per-context outcome entropy.
     pub outcome_entropy: f64,
+    /// RMS distance of the test contexts' mean outcomes from their grand mean (successful
+    /// rollouts of the contexts the entropy averages over).
+    pub between_context_spread: f64,
+    /// RMS distance of the successful outcomes from their test context's mean.
+    pub within_context_spread: f64,
     /// Test contexts with at least [`MIN_SUCCESSES`] successful rollouts (those the
     /// entropy averages over).
     pub entropy_contexts: usize,
@@ -156,6 +210,14 @@ pub struct TrialOutcome {
     pub max_kl: f64,
     /// Updates in which the covariance floor (relative to Σ₀) acted.
     pub floor_updates: usize,
+    /// Eigen-directions the floor raised, summed over the updates.
+    pub floored_directions: usize,
+    /// How the updates' dual solves ended (status → count).
+    pub statuses: BTreeMap<String, usize>,
+    /// Mean effective sample size of the updates' weights.
+    pub mean_ess: f64,
+    /// Largest E_c KL(new ‖ old) of the fitted policies (the bound is on the weights).
+    pub max_policy_kl: f64,
 }
 
 /// Mean, sample standard deviation and standard error over trials.
@@ -206,6 +268,10 @@ pub struct SettingResult {
     pub mean_reward: Summary,
     /// Per-context outcome entropy.
     pub outcome_entropy: Summary,
+    /// RMS distance between the test contexts' mean outcomes (see [`TrialOutcome`]).
+    pub between_context_spread: Summary,
+    /// RMS distance of outcomes from their context's mean.
+    pub within_context_spread: Summary,
     /// Share returned.
     pub returned: Summary,
     /// Policy entropy.
@@ -218,6 +284,14 @@ pub struct SettingResult {
     pub max_kl: f64,
     /// Share of all updates in which the covariance floor acted.
     pub floor_share: f64,
+    /// Mean number of eigen-directions the floor raised per update.
+    pub floor_directions: f64,
+    /// How the dual solves ended, over all trials' updates.
+    pub statuses: BTreeMap<String, usize>,
+    /// Mean effective sample size of the weights over all updates.
+    pub mean_ess: f64,
+    /// Largest E_c KL(new ‖ old) of a fitted policy over all trials.
+    pub max_policy_kl: f64,
 }
 
 /// One task's results.
@@ -268,6 +342,8 @@ fn initial_policy<T: ContextualTask>(task: &T) -> Result<LinearGaussianPolicy, E
 }
 
 struct Evaluation {
+    between_spread: f64,
+    within_spread: f64,
     mean_reward: f64,
     outcome_entropy: f64,
     entropy_contexts: usize,
@@ -286,6 +362,7 @@ fn evaluate<T: ContextualTask>(
     let mut entropy = 0.0;
     let mut used = 0usize;
     let mut outcomes = Vec::with_capacity(contexts.len());
+    let mut successes = Vec::with_capacity(contexts.len());
     for (j, c) in contexts.iter().enumerate() {
         let cond = policy.conditional(c)?;
         let mut os = Vec::with_capacity(SAMPLES_PER_TEST_CONTEXT);
@@ -295,7 +372,14 @@ fn evaluate<T: ContextualTask>(
                 seed,
                 &[tags::EVALUATION, trial as u64, j as u64, s as u64],
             ));
-            let r = task.rollout(&theta, c)?;
+            let r = task.rollout(
+                &theta,
+                c,
+                derive_seed(
+                    seed,
+                    &[tags::EVALUATION_ROLLOUTS, trial as u64, j as u64, s as u64],
+                ),
+            )?;
             total += r.reward;
             ok += usize::from(r.failure.is_none());
             count += 1;
@@ -310,10 +394,14 @@ fn evaluate<T: ContextualTask>(
         if good.len() >= MIN_SUCCESSES {
             entropy += gaussian_fit_entropy(&good);
             used += 1;
+            successes.push(good);
         }
         outcomes.push(os);
     }
+    let (between_spread, within_spread) = spreads(&successes);
     Ok(Evaluation {
+        between_spread,
+        within_spread,
         mean_reward: total / count as f64,
         outcome_entropy: if used > 0 {
             entropy / used as f64
@@ -324,6 +412,34 @@ fn evaluate<T: ContextualTask>(
         returned: ok as f64 / count as f64,
         outcomes,
     })
+}
+
+/// The RMS distance of the test contexts' mean outcomes from their grand mean (how far
+/// apart different contexts' outcomes lie), and the RMS distance of each outcome from its
+/// context's mean (the spread within a context), over the successful rollouts of the
+/// contexts the entropy averages over (a failure's outcome is a stand-in).
+fn spreads(outcomes: &[Vec<Vec<f64>>]) -> (f64, f64) {
+    let mean_of = |os: &[&Vec<f64>]| -> Vec<f64> {
+        let d = os.first().map_or(0, |o| o.len());
+        (0..d)
+            .map(|k| os.iter().map(|o| o[k]).sum::<f64>() / os.len().max(1) as f64)
+            .collect()
+    };
+    let dist2 = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>();
+    let means: Vec<Vec<f64>> = outcomes
+        .iter()
+        .map(|os| mean_of(&os.iter().collect::<Vec<_>>()))
+        .collect();
+    let grand = mean_of(&means.iter().collect::<Vec<_>>());
+    let between = means.iter().map(|m| dist2(m, &grand)).sum::<f64>() / means.len().max(1) as f64;
+    let (mut within, mut count) = (0.0, 0usize);
+    for (os, m) in outcomes.iter().zip(&means) {
+        for o in os {
+            within += dist2(o, m);
+            count += 1;
+        }
+    }
+    (between.sqrt(), (within / count.max(1) as f64).sqrt())
 }
 
 fn run_trial<T: ContextualTask>(
@@ -360,7 +476,11 @@ fn run_trial<T: ContextualTask>(
     };
     let mut curve = Vec::with_capacity(iterations);
     let mut max_kl: f64 = 0.0;
+    let mut max_policy_kl: f64 = 0.0;
     let mut floor_updates = 0;
+    let mut floored_directions = 0;
+    let mut statuses = BTreeMap::new();
+    let mut ess = 0.0;
     for t in 0..iterations {
         let contexts = draw_contexts(
             task.context_region(),
@@ -371,8 +491,15 @@ fn run_trial<T: ContextualTask>(
         let thetas = alg.ask(&contexts)?;
         let mut rewards = Vec::with_capacity(SAMPLES);
         let mut outcomes = Vec::with_capacity(SAMPLES);
-        for (theta, c) in thetas.iter().zip(&contexts) {
-            let r = task.rollout(theta, c)?;
+        for (i, (theta, c)) in thetas.iter().zip(&contexts).enumerate() {
+            let r = task.rollout(
+                theta,
+                c,
+                derive_seed(
+                    seed,
+                    &[tags::TRAIN_ROLLOUTS, trial as u64, t as u64, i as u64],
+                ),
+            )?;
             rewards.push(r.reward);
             outcomes.push(r.outcome);
         }
@@ -388,20 +515,39 @@ fn run_trial<T: ContextualTask>(
                 cause,
             })?;
         max_kl = max_kl.max(report.kl);
+        max_policy_kl = max_policy_kl.max(report.gaussian_kl);
         floor_updates += usize::from(report.covariance_floor_applied);
+        floored_directions += report.covariance_floor_directions;
+        *statuses
+            .entry(status_name(report.solver_status))
+            .or_insert(0) += 1;
+        ess += report.effective_sample_size.unwrap_or(f64::NAN);
     }
     let ev = evaluate(task, alg.policy(), test_contexts, seed, trial)?;
     Ok(TrialOutcome {
         curve,
         mean_reward: ev.mean_reward,
         outcome_entropy: ev.outcome_entropy,
+        between_context_spread: ev.between_spread,
+        within_context_spread: ev.within_spread,
         entropy_contexts: ev.entropy_contexts,
         returned: ev.returned,
         policy_entropy: alg.policy().entropy(),
         outcomes: ev.outcomes,
         max_kl,
         floor_updates,
+        floored_directions,
+        statuses,
+        mean_ess: ess / iterations.max(1) as f64,
+        max_policy_kl,
     })
+}
+
+fn status_name(s: empowered::SolverStatus) -> String {
+    serde_json::to_value(s)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_else(|| format!("{s:?}"))
 }
 
 /// Runs every setting's trials on one task (jobs in parallel; each job's streams depend
@@ -449,6 +595,8 @@ pub fn run_task<T: ContextualTask>(
                 label: s.label(),
                 mean_reward,
                 outcome_entropy: stat(v, |o| o.outcome_entropy),
+                between_context_spread: stat(v, |o| o.between_context_spread),
+                within_context_spread: stat(v, |o| o.within_context_spread),
                 returned: stat(v, |o| o.returned),
                 policy_entropy: stat(v, |o| o.policy_entropy),
                 entropy_contexts: v.iter().map(|o| o.entropy_contexts as f64).sum::<f64>()
@@ -459,6 +607,16 @@ pub fn run_task<T: ContextualTask>(
                 max_kl: v.iter().map(|o| o.max_kl).fold(0.0, f64::max),
                 floor_share: v.iter().map(|o| o.floor_updates).sum::<usize>() as f64
                     / (v.len() * iterations).max(1) as f64,
+                floor_directions: v.iter().map(|o| o.floored_directions).sum::<usize>() as f64
+                    / (v.len() * iterations).max(1) as f64,
+                statuses: v.iter().fold(BTreeMap::new(), |mut acc, o| {
+                    for (k, n) in &o.statuses {
+                        *acc.entry(k.clone()).or_insert(0) += n;
+                    }
+                    acc
+                }),
+                mean_ess: v.iter().map(|o| o.mean_ess).sum::<f64>() / v.len().max(1) as f64,
+                max_policy_kl: v.iter().map(|o| o.max_policy_kl).fold(0.0, f64::max),
             }
         })
         .collect();
@@ -519,13 +677,13 @@ fn markdown(results: &[TaskResults], trials: usize, iterations: &[usize]) -> Str
     let mut s = String::from("# Contextual REPS vs contextual Empowered Skills\n\n");
     for (r, it) in results.iter().zip(iterations) {
         s += &format!(
-            "## {}\n\n{trials} trials × {it} iterations × {SAMPLES} contexts; evaluated on {TEST_CONTEXTS} held-out contexts × {SAMPLES_PER_TEST_CONTEXT} samples (mean ± sample std over trials). Initial policy: reward {:.3}, per-context outcome entropy {:.2}, returned {:.1} %.\n\n",
+            "## {}\n\n{trials} trials × {it} iterations × {SAMPLES} contexts; evaluated on {TEST_CONTEXTS} held-out contexts × {SAMPLES_PER_TEST_CONTEXT} samples. Reward, returned and policy entropy: mean ± sample std over trials; outcome entropy: mean ± standard error over trials. Initial policy: reward {:.3}, per-context outcome entropy {:.2}, returned {:.1} %.\n\n",
             r.task,
             r.initial_reward,
             r.initial_entropy,
             100.0 * r.initial_returned
         );
-        s += "| setting | mean reward | per-context outcome entropy (contexts) | returned | policy entropy | share of cREPS's reward gain | max KL | floor active |\n|---|---|---|---|---|---|---|---|\n";
+        s += "| setting | mean reward | per-context outcome entropy ± se (contexts) | returned | policy entropy | share of cREPS's reward gain | max KL | floor active |\n|---|---|---|---|---|---|---|---|\n";
         for row in &r.rows {
             s += &format!(
                 "| {} | {} ± {} | {:.2} ± {:.2} ({:.1}) | {:.1} ± {:.1} % | {:.1} ± {:.1} | {:.1} % | {:.4} | {:.0} % |\n",
@@ -533,7 +691,7 @@ fn markdown(results: &[TaskResults], trials: usize, iterations: &[usize]) -> Str
                 sig(row.mean_reward.mean),
                 sig(row.mean_reward.std),
                 row.outcome_entropy.mean,
-                row.outcome_entropy.std,
+                row.outcome_entropy.se,
                 row.entropy_contexts,
                 100.0 * row.returned.mean,
                 100.0 * row.returned.std,
@@ -544,7 +702,32 @@ fn markdown(results: &[TaskResults], trials: usize, iterations: &[usize]) -> Str
                 100.0 * row.floor_share
             );
         }
-        s += &format!("\nClaim: {}\n\n", r.check);
+        s += &format!(
+            "\nClaim: {}\n\nPer setting, over all updates of all trials:\n\n",
+            r.check
+        );
+        for row in &r.rows {
+            let total: usize = row.statuses.values().sum();
+            let statuses: Vec<String> = row
+                .statuses
+                .iter()
+                .map(|(k, n)| format!("{k} {:.0} %", 100.0 * *n as f64 / total.max(1) as f64))
+                .collect();
+            s += &format!(
+                "- {}: outcomes of different test contexts {:.3} ± {:.3} apart (RMS from their grand mean), within a context {:.4} ± {:.4} (RMS over successful rollouts, outcome units); dual {}; covariance floor acted in {:.0} % of updates ({:.2} eigen-directions raised on average); effective sample size {:.1}; largest E_c KL of a fitted policy {:.3}\n",
+                row.label,
+                row.between_context_spread.mean,
+                row.between_context_spread.std,
+                row.within_context_spread.mean,
+                row.within_context_spread.std,
+                statuses.join(", "),
+                100.0 * row.floor_share,
+                row.floor_directions,
+                row.mean_ess,
+                row.max_policy_kl
+            );
+        }
+        s += &format!("\nWall time of the task's runs: {:.1} s.\n\n", r.seconds);
     }
     s
 }
@@ -670,7 +853,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<ReproduceReport, ExperimentE
     std::fs::create_dir_all(&opts.out)
         .map_err(|e| ExperimentError::Io(format!("creating {}: {e}", opts.out.display())))?;
     let reaching = ContextualReaching::new(ContextualReachingConfig::default())?;
-    let tt = ContextualTableTennis::new(ContextualTableTennisConfig::default())?;
+    let tt = ContextualTableTennis::new(table_tennis_config())?;
     if opts.progress {
         eprintln!(
             "contextual reaching: {} settings × {trials} trials × {it_reaching} iterations",
