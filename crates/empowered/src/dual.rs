@@ -33,13 +33,20 @@ pub fn log_sum_exp(xs: &[f64]) -> f64 {
 /// softmax(x) written into `out`; returns ln Σ exp(x). The exponentials over the
 /// quadrature nodes dominate an update: they run in [`crate::vexp`]'s vectorised kernel.
 pub(crate) fn softmax_into(xs: &[f64], out: &mut [f64]) -> f64 {
+    out.copy_from_slice(xs);
+    softmax_in_place(out)
+}
+
+/// [`softmax_into`] overwriting its input, which saves a node-sized buffer per evaluation.
+pub(crate) fn softmax_in_place(xs: &mut [f64]) -> f64 {
     #[cfg(test)]
     if tests::REFERENCE_KERNELS.with(std::cell::Cell::get) {
-        return softmax_into_reference(xs, out);
+        let logits = xs.to_vec();
+        return softmax_into_reference(&logits, xs);
     }
     let m = xs.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-    let s = crate::vexp::exp_shifted_sum(xs, m, out);
-    crate::vexp::scale(out, 1.0 / s);
+    let s = crate::vexp::exp_shifted_sum(xs, m);
+    crate::vexp::scale(xs, 1.0 / s);
     m + s.ln()
 }
 
@@ -431,8 +438,17 @@ impl NodeFeatures {
 
     /// G·ν at every node (length M).
     pub fn dot_nu(&self, nu: &[f64]) -> Vec<f64> {
+        let mut out = vec![0.0; self.len()];
+        self.dot_nu_into(nu, &mut out);
+        out
+    }
+
+    /// G·ν at every node, written into `out` (length M).
+    fn dot_nu_into(&self, nu: &[f64], out: &mut [f64]) {
         match self {
-            NodeFeatures::Dense(gt) => gt.tr_mul(&DVector::from_column_slice(nu)).data.into(),
+            NodeFeatures::Dense(gt) => {
+                out.copy_from_slice(gt.tr_mul(&DVector::from_column_slice(nu)).as_slice())
+            }
             NodeFeatures::Grid { factors } => {
                 // The last two coordinates (s, t) form an n_t×n_s block per value of the
                 // leading coordinates; L_block = (F_tᵀ·diag(ν ∘ lead))·F_s, column-major, so
@@ -442,7 +458,6 @@ impl NodeFeatures {
                 let (ns, nt) = (fs.ncols(), ft.ncols());
                 let ft_t = ft.transpose();
                 let leads = lead_products(factors);
-                let mut out = vec![0.0; self.len()];
                 let mut scaled = ft_t.clone();
                 for (lead, chunk) in leads.iter().zip(out.chunks_exact_mut(nt * ns)) {
                     let src = ft_t.as_slice().chunks_exact(nt);
@@ -461,27 +476,27 @@ impl NodeFeatures {
                     let mut block = nalgebra::DMatrixViewMut::from_slice(chunk, nt, ns);
                     block.gemm(1.0, &scaled, fs, 0.0);
                 }
-                out
             }
         }
     }
 
     /// E_p\[φ\] = Σ_m p_m G_m over all nodes (length k).
     pub fn expected(&self, p: &[f64]) -> Vec<f64> {
-        let all: Vec<usize> = (0..self.len()).collect();
-        self.expectation(p, &all)
+        self.expectation(p, None)
     }
 
-    /// Σ_m p_m G_m over the nodes (length k); for a dense matrix only the nodes listed in
-    /// `significant` are visited.
-    fn expectation(&self, p: &[f64], significant: &[usize]) -> Vec<f64> {
+    /// Σ_m p_m G_m over the nodes (length k); for a dense matrix only the nodes with
+    /// p_m above `threshold` are visited, if one is given.
+    fn expectation(&self, p: &[f64], threshold: Option<f64>) -> Vec<f64> {
         match self {
             NodeFeatures::Dense(gt) => {
                 let k = gt.nrows();
                 let g = gt.as_slice();
                 let mut acc = vec![0.0; k];
-                for &m in significant {
-                    let pm = p[m];
+                for (m, &pm) in p.iter().enumerate().take(gt.ncols()) {
+                    if threshold.is_some_and(|t| pm <= t || pm.is_nan()) {
+                        continue;
+                    }
                     for (a, x) in acc.iter_mut().zip(&g[m * k..(m + 1) * k]) {
                         *a += pm * x;
                     }
@@ -613,8 +628,19 @@ impl EmpoweredDual<'_> {
         if self.k() == 0 {
             return self.log_w.to_vec();
         }
-        let gnu = self.nodes.dot_nu(nu);
-        gnu.iter().zip(self.log_w).map(|(g, lw)| lw - g).collect()
+        let mut b = vec![0.0; self.nodes.len()];
+        self.nodes.dot_nu_into(nu, &mut b);
+        for (v, lw) in b.iter_mut().zip(self.log_w) {
+            *v = lw - *v;
+        }
+        b
+    }
+
+    /// p̂ on the nodes (softmax of the node logits) and its log-normaliser.
+    fn node_density(&self, nu: &[f64]) -> (Vec<f64>, f64) {
+        let mut p = self.node_logits(nu);
+        let lse = softmax_in_place(&mut p);
+        (p, lse)
     }
 
     /// The dual value alone at (ln η, ν), for line searches.
@@ -629,9 +655,7 @@ impl EmpoweredDual<'_> {
         let nu = &x[1..];
         let n = self.r.len();
         let a: Vec<f64> = self.combined(nu).iter().map(|v| v / eta).collect();
-        let b = self.node_logits(nu);
-        let mut p = vec![0.0; b.len()];
-        let lse_b = softmax_into(&b, &mut p);
+        let (p, lse_b) = self.node_density(nu);
         let nu2: f64 = nu.iter().map(|v| v * v).sum();
         let value = eta * self.epsilon
             + eta * (log_sum_exp(&a) - (n as f64).ln())
@@ -662,16 +686,13 @@ impl EmpoweredDual<'_> {
         let mean_a: f64 = w.iter().zip(&a).map(|(w, a)| w * a).sum();
         let nu_v = DVector::from_column_slice(nu);
         let m_nodes = self.nodes.len();
-        let (p, lse_b) = nodes.unwrap_or_else(|| {
-            let b = self.node_logits(nu);
-            let mut p = vec![0.0; m_nodes];
-            let lse = softmax_into(&b, &mut p);
-            (p, lse)
-        });
+        let (p, lse_b) = nodes.unwrap_or_else(|| self.node_density(nu));
         // Nodes whose probability is below 1e-17 of the largest contribute less than
-        // M·1e-17 to any expectation: skip them (p̂ is often very peaked).
+        // M·1e-17 to any expectation: skip them (p̂ is often very peaked). They are only
+        // counted here; the list is built below only where it is used.
         let p_max = p.iter().cloned().fold(0.0, f64::max);
-        let significant: Vec<usize> = (0..m_nodes).filter(|&m| p[m] > 1e-17 * p_max).collect();
+        let threshold = 1e-17 * p_max;
+        let n_significant = p.iter().filter(|&&v| v > threshold).count();
         let ln_n = (n as f64).ln();
         let value = eta * self.epsilon
             + eta * (lse_a - ln_n)
@@ -680,7 +701,7 @@ impl EmpoweredDual<'_> {
         let d_eta = self.epsilon + lse_a - ln_n - mean_a;
         let wv = DVector::from_column_slice(&w);
         let phi_w = self.phi.transpose() * &wv;
-        let acc = self.nodes.expectation(&p, &significant);
+        let acc = self.nodes.expectation(&p, Some(threshold));
         let g_p = DVector::from_vec(acc);
         let residual = &phi_w - &g_p;
         let mut grad = DVector::zeros(k + 1);
@@ -711,32 +732,31 @@ impl EmpoweredDual<'_> {
             // index aliases (on a 64³ grid a stride of 256 sampled one value of the fastest
             // coordinate, and the solver no longer converged).
             let gp = g_p.as_slice();
-            let subset: Vec<usize> = if significant.len() <= HESSIAN_NODES {
-                significant.clone()
+            let significant = |m: &usize| p[*m] > threshold;
+            let subset: Vec<usize> = if n_significant <= HESSIAN_NODES {
+                (0..m_nodes).filter(significant).collect()
             } else if let (true, Some(lattice)) = (
-                significant.len() == m_nodes,
+                n_significant == m_nodes,
                 self.nodes.sub_lattice(HESSIAN_NODES),
             ) {
                 // p̂ spread over the whole grid: a coarser grid of the same shape.
                 lattice
             } else {
-                let keep =
-                    (HESSIAN_NODES as f64 / significant.len() as f64 * u64::MAX as f64) as u64;
-                significant
-                    .iter()
-                    .copied()
+                let keep = (HESSIAN_NODES as f64 / n_significant as f64 * u64::MAX as f64) as u64;
+                (0..m_nodes)
+                    .filter(significant)
                     .filter(|&m| splitmix64(m as u64) <= keep)
                     .collect()
             };
             let sub_mass: f64 = subset.iter().map(|&m| p[m]).sum();
             let scale = if sub_mass > 0.0 { 1.0 / sub_mass } else { 1.0 };
-            let mut centred = vec![0.0; k * subset.len()];
-            for (dst, &m) in centred.chunks_exact_mut(k.max(1)).zip(&subset) {
+            // Filled node by node without zeroing first (a k×1024 buffer per Hessian).
+            let mut centred = Vec::with_capacity(k * subset.len());
+            let mut node = vec![0.0; k];
+            for &m in &subset {
                 let sp = (p[m] * scale).sqrt();
-                self.nodes.node_into(m, dst);
-                for (d, mean) in dst.iter_mut().zip(gp) {
-                    *d = (*d - mean) * sp;
-                }
+                self.nodes.node_into(m, &mut node);
+                centred.extend(node.iter().zip(gp).map(|(d, mean)| (d - mean) * sp));
             }
             let mut cov = DMatrix::<f64>::zeros(k, k);
             if !subset.is_empty() && k > 0 {

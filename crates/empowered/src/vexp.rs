@@ -1,12 +1,18 @@
-//! A vectorisable `exp` for the dual's softmax over the quadrature nodes, with runtime
-//! CPU dispatch (`multiversion`): the default build targets plain x86-64 (SSE2), where
-//! libm's `exp` runs one value at a time and dominates an update; the same loop compiled
-//! for AVX2 does four at a time.
+//! A vectorised `exp` for the dual's softmax over the quadrature nodes, with runtime CPU
+//! dispatch: the default build targets plain x86-64 (SSE2), where libm's `exp` runs one
+//! value at a time and dominates an update. The kernel runs in explicit AVX2 intrinsics
+//! (4 lanes) when the CPU has them, chosen at run time with `is_x86_feature_detected!`.
+//! Compiled for AVX2 through `multiversion`, the scalar form was only vectorised two
+//! lanes wide: on 262,144 values, in one run on this machine under heavy load, the
+//! explicit kernel took about half the time per value (4.8–8.4 ns against 12–15 ns over
+//! four rounds). An AVX-512 path was about 20 % faster still, but its intrinsics need
+//! Rust 1.89, above the workspace's MSRV 1.85.
 //!
 //! The kernel is branch-free IEEE arithmetic only (multiplies, adds, bit operations; no
-//! fused multiply-add, which Rust never contracts to), so every target computes the same
-//! bits: results do not depend on the CPU. It is within 2 ulp of libm's `exp` (a test
-//! checks it), and the sums use four fixed lanes, so their order is the same everywhere.
+//! fused multiply-add, which Rust never contracts to), so every path computes the same
+//! bits: results do not depend on the CPU (tests compare each path bit for bit with the
+//! scalar kernel). It is within 2 ulp of libm's `exp` (a test checks it), and the sums
+//! use four fixed lanes, so their order is the same everywhere.
 
 /// exp(x) for x ∈ [−708, 709] by Cody–Waite reduction x = n·ln 2 + r, |r| ≤ ln 2 / 2,
 /// the degree-13 Taylor polynomial of exp(r) (truncation error below 1e-17 relative)
@@ -57,26 +63,126 @@ pub(crate) fn exp(x: f64) -> f64 {
     }
 }
 
-/// out[i] = exp(xs[i] − shift); returns Σ out[i], summed in four fixed lanes.
-#[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+avx"))]
-pub(crate) fn exp_shifted_sum(xs: &[f64], shift: f64, out: &mut [f64]) -> f64 {
-    let n = xs.len().min(out.len());
-    let (xs, out) = (&xs[..n], &mut out[..n]);
+/// xs[i] ← exp(xs[i] − shift) in place; returns Σ xs[i], summed in four fixed lanes
+/// (element i into lane i mod 4, in order, the tail sequentially), whatever vector width
+/// runs.
+///
+/// On x86-64 with AVX2 (detected at run time) the kernel runs in explicit 4-lane
+/// intrinsics: the compiler vectorised the scalar form only two lanes wide.
+/// Each lane does exactly [`exp`]'s operations in its order (no fused multiply-add), so
+/// the bits, and the sum's order, are those of the scalar kernel on every CPU.
+pub(crate) fn exp_shifted_sum(xs: &mut [f64], shift: f64) -> f64 {
     let mut acc = [0.0f64; 4];
-    let mut xc = xs.chunks_exact(4);
-    let mut oc = out.chunks_exact_mut(4);
-    for (x, o) in (&mut xc).zip(&mut oc) {
+    let done = simd::exp_shifted_sum_prefix(xs, shift, &mut acc);
+    let xs = &mut xs[done..];
+    let four = xs.len() / 4 * 4;
+    for x in xs[..four].chunks_exact_mut(4) {
         for l in 0..4 {
-            o[l] = exp(x[l] - shift);
-            acc[l] += o[l];
+            x[l] = exp(x[l] - shift);
+            acc[l] += x[l];
         }
     }
     let mut tail = 0.0;
-    for (x, o) in xc.remainder().iter().zip(oc.into_remainder()) {
-        *o = exp(x - shift);
-        tail += *o;
+    for x in &mut xs[four..] {
+        *x = exp(*x - shift);
+        tail += *x;
     }
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
+#[cfg(target_arch = "x86_64")]
+mod simd {
+    use std::arch::x86_64::*;
+
+    const LOG2E: f64 = std::f64::consts::LOG2_E;
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    const LN2_HI: f64 = 0.693_145_751_953_125;
+    const LN2_LO: f64 = 1.428_606_820_309_417_3e-6;
+    const LOW: f64 = -708.0;
+    const HIGH: f64 = 709.0;
+    const C0: f64 = 1.0 / 6_227_020_800.0;
+    const C: [f64; 13] = [
+        1.0 / 479_001_600.0,
+        1.0 / 39_916_800.0,
+        1.0 / 3_628_800.0,
+        1.0 / 362_880.0,
+        1.0 / 40_320.0,
+        1.0 / 5_040.0,
+        1.0 / 720.0,
+        1.0 / 120.0,
+        1.0 / 24.0,
+        1.0 / 6.0,
+        0.5,
+        1.0,
+        1.0,
+    ];
+
+    /// Runs the vector kernel over the longest prefix of whole vectors the CPU offers and
+    /// returns its length; `acc` holds the four lane sums.
+    pub(super) fn exp_shifted_sum_prefix(xs: &mut [f64], shift: f64, acc: &mut [f64; 4]) -> usize {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            unsafe { avx2(xs, shift, acc) }
+        } else {
+            0
+        }
+    }
+
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[target_feature(enable = "avx2")]
+    unsafe fn exp4(x: __m256d, shift: __m256d) -> __m256d {
+        let v = _mm256_sub_pd(x, shift);
+        // max/min return their second operand when the first is NaN: `v > LOW ? v : LOW`.
+        let xc = _mm256_min_pd(_mm256_max_pd(v, _mm256_set1_pd(LOW)), _mm256_set1_pd(HIGH));
+        let kd = _mm256_add_pd(
+            _mm256_mul_pd(xc, _mm256_set1_pd(LOG2E)),
+            _mm256_set1_pd(SHIFT),
+        );
+        let n = _mm256_sub_pd(kd, _mm256_set1_pd(SHIFT));
+        let r = _mm256_sub_pd(
+            _mm256_sub_pd(xc, _mm256_mul_pd(n, _mm256_set1_pd(LN2_HI))),
+            _mm256_mul_pd(n, _mm256_set1_pd(LN2_LO)),
+        );
+        let mut p = _mm256_set1_pd(C0);
+        for c in C {
+            p = _mm256_add_pd(_mm256_mul_pd(p, r), _mm256_set1_pd(c));
+        }
+        let bits = _mm256_slli_epi64::<52>(_mm256_add_epi64(
+            _mm256_castpd_si256(kd),
+            _mm256_set1_epi64x(1023),
+        ));
+        let y = _mm256_mul_pd(p, _mm256_castsi256_pd(bits));
+        let y = _mm256_and_pd(y, _mm256_cmp_pd::<_CMP_GE_OQ>(v, _mm256_set1_pd(LOW)));
+        _mm256_blendv_pd(y, v, _mm256_cmp_pd::<_CMP_UNORD_Q>(v, v))
+    }
+
+    /// The 4-lane kernel over the whole vectors of `xs`; returns how many values it did.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn avx2(xs: &mut [f64], shift: f64, acc: &mut [f64; 4]) -> usize {
+        let s = _mm256_set1_pd(shift);
+        // Unaligned loads and stores of exactly four f64: `acc` and each chunk hold four.
+        let mut a = _mm256_loadu_pd(acc.as_ptr());
+        let mut done = 0;
+        for x in xs.chunks_exact_mut(4) {
+            let y = exp4(_mm256_loadu_pd(x.as_ptr()), s);
+            _mm256_storeu_pd(x.as_mut_ptr(), y);
+            a = _mm256_add_pd(a, y);
+            done += 4;
+        }
+        _mm256_storeu_pd(acc.as_mut_ptr(), a);
+        done
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+mod simd {
+    pub(super) fn exp_shifted_sum_prefix(_: &mut [f64], _: f64, _: &mut [f64; 4]) -> usize {
+        0
+    }
 }
 
 /// xs[i] *= c.
@@ -125,11 +231,77 @@ mod tests {
     }
 
     #[test]
+    fn lanes_and_sum_order_are_those_of_the_scalar_kernel() {
+        for len in [0usize, 1, 3, 4, 5, 7, 8, 9, 12, 13, 4097, 4101] {
+            let xs: Vec<f64> = (0..len)
+                .map(|i| [-800.0, 710.0, f64::NAN, 0.0][i % 4] * (i % 3) as f64 - (i as f64).sqrt())
+                .collect();
+            let mut out = xs.clone();
+            let s = exp_shifted_sum(&mut out, -0.25);
+            let mut acc = [0.0f64; 4];
+            let mut tail = 0.0;
+            for (i, (x, o)) in xs.iter().zip(&out).enumerate() {
+                let e = exp(x + 0.25);
+                assert!(
+                    e.to_bits() == o.to_bits() || (e.is_nan() && o.is_nan()),
+                    "{i}"
+                );
+                if i < len / 4 * 4 {
+                    acc[i % 4] += e;
+                } else {
+                    tail += e;
+                }
+            }
+            let reference = (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail;
+            assert!(
+                s.to_bits() == reference.to_bits() || (s.is_nan() && reference.is_nan()),
+                "{len}"
+            );
+        }
+    }
+
+    /// Each vector path the CPU can run gives the scalar kernel's bits and lane sums.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn every_vector_path_matches_the_scalar_kernel() {
+        let xs: Vec<f64> = (0..37)
+            .map(|i| [-800.0, 710.0, f64::NAN, 0.3][i % 4] * (i % 3) as f64 - (i as f64).sqrt())
+            .collect();
+        type Path = unsafe fn(&mut [f64], f64, &mut [f64; 4]) -> usize;
+        let mut paths: Vec<(&str, Path)> = Vec::new();
+        if std::arch::is_x86_feature_detected!("avx2") {
+            paths.push(("avx2", simd::avx2));
+        }
+        for (name, path) in paths {
+            let mut out = xs.clone();
+            let mut acc = [0.0; 4];
+            // SAFETY: the CPU supports the path's features (detected above).
+            let done = unsafe { path(&mut out, 1.5, &mut acc) };
+            assert!(done >= 32, "{name}: {done}");
+            let mut want = [0.0f64; 4];
+            for (i, (x, o)) in xs.iter().zip(&out).take(done).enumerate() {
+                let e = exp(x - 1.5);
+                assert!(
+                    e.to_bits() == o.to_bits() || (e.is_nan() && o.is_nan()),
+                    "{name} {i}"
+                );
+                want[i % 4] += e;
+            }
+            for l in 0..4 {
+                assert!(
+                    acc[l].to_bits() == want[l].to_bits() || (acc[l].is_nan() && want[l].is_nan()),
+                    "{name} lane {l}"
+                );
+            }
+        }
+    }
+
+    #[test]
     fn shifted_sum_matches_the_scalar_reference() {
         for len in [0usize, 1, 3, 4, 5, 64, 4097] {
             let xs: Vec<f64> = (0..len).map(|i| -((i * 37 % 101) as f64) * 0.37).collect();
-            let mut out = vec![0.0; len];
-            let s = exp_shifted_sum(&xs, -2.0, &mut out);
+            let mut out = xs.clone();
+            let s = exp_shifted_sum(&mut out, -2.0);
             let reference: Vec<f64> = xs.iter().map(|x| (x + 2.0).exp()).collect();
             let rs: f64 = reference.iter().sum();
             for (a, b) in out.iter().zip(&reference) {
