@@ -71,6 +71,14 @@ impl JointTrajectory {
         }
     }
 
+    /// The joint positions at step k (the last sample's beyond the end), by reference.
+    pub fn position(&self, k: usize) -> &Joints {
+        self.q
+            .get(k)
+            .or(self.q.last())
+            .expect("a trajectory has at least one sample")
+    }
+
     /// True if every sample is finite.
     pub fn is_finite(&self) -> bool {
         self.q
@@ -194,7 +202,7 @@ pub fn simulate(
     let out_of_reach = robot.reach() + cfg.racket_radius + r + SKIP_MARGIN;
     // The ball's travel within a step (generously, twice its speed times dt) is added.
     let far = |k: usize, b: &Ball| {
-        (b.position - robot.shoulder(&trajectory.at(k).0)).norm()
+        (b.position - robot.shoulder(trajectory.position(k))).norm()
             > out_of_reach + 2.0 * b.velocity.norm() * dt
     };
     // The racket state at the current step's start, if computed.
@@ -228,9 +236,9 @@ pub fn simulate(
             }
         }
         let before = ball;
-        // After the hit the racket takes no further part: at most one hit per stroke.
-        let out_of_reach_now = far(k, &ball) && far(k + 1, &ball);
-        let active = !hit_before && !out_of_reach_now;
+        // After the hit the racket takes no further part: at most one hit per stroke (and
+        // its reach is not even checked).
+        let active = !hit_before && !(far(k, &ball) && far(k + 1, &ball));
         let motion = if active {
             let start = racket.unwrap_or_else(|| state_at(k));
             let end = state_at(k + 1);

@@ -202,9 +202,10 @@ pub struct TableTennisTask {
     dmp: Dmp,
     /// Imitated shape weights, one vector per joint.
     weights: Vec<Vec<f64>>,
-    /// Per joint: the DMP rollout from the rest posture with the imitated weights and
-    /// g = ġ = 0.
-    free: Vec<DmpTrajectory>,
+    /// Per DMP step: (y, ẏ, ÿ) of every joint's rollout from the rest posture with the
+    /// imitated weights and g = ġ = 0, stored step-major so that building a trajectory
+    /// reads it contiguously.
+    free: Vec<[Joints; 3]>,
     /// The rollout from 0 with zero weights, g = 1, ġ = 0 (the response to a unit goal).
     goal_response: DmpTrajectory,
     /// The rollout from 0 with zero weights, g = 0, ġ = 1.
@@ -294,9 +295,19 @@ impl TableTennisTask {
         }
         let mean: Vec<f64> = plan.q_hit.iter().chain(&plan.qd_hit).copied().collect();
         let rest = robot.config().rest_posture;
-        let free = (0..DOF)
+        let free_per_joint = (0..DOF)
             .map(|j| dmp.rollout(rest[j], 0.0, &weights[j], 0.0, 0.0))
             .collect::<Result<Vec<_>, _>>()?;
+        let free = (0..=dmp.n_steps())
+            .map(|i| {
+                let f = &free_per_joint;
+                [
+                    std::array::from_fn(|j| f[j].y[i]),
+                    std::array::from_fn(|j| f[j].yd[i]),
+                    std::array::from_fn(|j| f[j].ydd[i]),
+                ]
+            })
+            .collect();
         let zeros = vec![0.0; c.n_basis];
         let goal_response = dmp.rollout(0.0, 0.0, &zeros, 1.0, 0.0)?;
         let goal_velocity_response = dmp.rollout(0.0, 0.0, &zeros, 0.0, 1.0)?;
@@ -378,7 +389,37 @@ impl TableTennisTask {
     /// Errors only on a wrong-length or non-finite θ; the samples may still overflow to
     /// non-finite values for absurd θ (the rollout checks).
     pub fn joint_trajectory(&self, theta: &[f64]) -> Result<JointTrajectory, TaskError> {
+        Ok(self.checked_trajectory(theta)?.0)
+    }
+
+    /// [`Self::joint_trajectory`], with whether every sample is finite and whether every
+    /// posture is within the joint limits, both found while it is built.
+    fn checked_trajectory(
+        &self,
+        theta: &[f64],
+    ) -> Result<(JointTrajectory, bool, bool), TaskError> {
         check_theta(NAME, 2 * DOF, theta)?;
+        let limits = self.robot.config();
+        let (lower, upper) = (&limits.lower, &limits.upper);
+        // Branch-free accumulation, the same verdicts as checking afterwards: x·0 is 0 for
+        // finite x and NaN otherwise, and a NaN stays in the sum.
+        let mut zero = 0.0;
+        let mut in_limits = true;
+        #[inline(always)]
+        fn accumulate(
+            (zero, in_limits): (&mut f64, &mut bool),
+            (lower, upper): (&Joints, &Joints),
+            qi: &Joints,
+            qdi: &Joints,
+        ) {
+            for j in 0..DOF {
+                *zero += qi[j] * 0.0 + qdi[j] * 0.0;
+                *in_limits &= (qi[j] >= lower[j]) & (qi[j] <= upper[j]);
+            }
+        }
+        let mut check = |qi: &Joints, qdi: &Joints| {
+            accumulate((&mut zero, &mut in_limits), (lower, upper), qi, qdi)
+        };
         let dt = self.physics.config().dt;
         let rest = self.robot.config().rest_posture;
         let n = self.dmp.n_steps();
@@ -397,16 +438,17 @@ impl TableTennisTask {
             );
             let mut qi = [0.0; DOF];
             let mut qdi = [0.0; DOF];
+            let [fy, fyd, fydd] = &self.free[i];
             for j in 0..DOF {
-                let free = &self.free[j];
-                qi[j] = free.y[i] + g[j] * b.0 + gd[j] * c.0;
-                let yd = free.yd[i] + g[j] * b.1 + gd[j] * c.1;
-                let ydd = free.ydd[i] + g[j] * b.2 + gd[j] * c.2;
+                qi[j] = fy[j] + g[j] * b.0 + gd[j] * c.0;
+                let yd = fyd[j] + g[j] * b.1 + gd[j] * c.1;
+                let ydd = fydd[j] + g[j] * b.2 + gd[j] * c.2;
                 // The DMP's semi-implicit Euler velocity is the backward difference of the
                 // positions, half a step late; the mean of it and the next one is centred
                 // on the sample (second order), which the racket's velocity needs.
                 qdi[j] = yd + 0.5 * dt * ydd;
             }
+            check(&qi, &qdi);
             q.push(qi);
             qd.push(qdi);
         }
@@ -414,7 +456,7 @@ impl TableTennisTask {
         // precomputed quintic responses.
         let (y, v) = (q[n], qd[n]);
         let a: Joints =
-            std::array::from_fn(|j| self.free[j].ydd[n] + g[j] * gr.ydd[n] + gd[j] * vr.ydd[n]);
+            std::array::from_fn(|j| self.free[n][2][j] + g[j] * gr.ydd[n] + gd[j] * vr.ydd[n]);
         for basis in &self.return_basis {
             let mut qi = [0.0; DOF];
             let mut qdi = [0.0; DOF];
@@ -428,10 +470,11 @@ impl TableTennisTask {
                     + basis.velocity[1] * offset.1
                     + basis.velocity[2] * offset.2;
             }
+            check(&qi, &qdi);
             q.push(qi);
             qd.push(qdi);
         }
-        Ok(JointTrajectory { dt, q, qd })
+        Ok((JointTrajectory { dt, q, qd }, zero == 0.0, in_limits))
     }
 
     fn options(&self, record: bool) -> EpisodeOptions {
@@ -467,10 +510,10 @@ impl TableTennisTask {
                 ball.position, ball.velocity
             )));
         }
-        let trajectory = self.joint_trajectory(theta)?;
+        let (trajectory, finite, in_limits) = self.checked_trajectory(theta)?;
         let miss_outcome =
             self.clamp_outcome(&[ball.position.x, ball.position.y], ball.velocity.norm());
-        if !trajectory.is_finite() {
+        if !finite {
             let trace = TableTennisTrace {
                 ball_path: Vec::new(),
                 racket_path: Vec::new(),
@@ -488,7 +531,6 @@ impl TableTennisTask {
             };
             return Ok((rollout, trace));
         }
-        let in_limits = trajectory.q.iter().all(|q| self.robot.within_limits(q));
         let trajectory = if in_limits {
             trajectory
         } else {
