@@ -238,7 +238,7 @@ pub fn simulate(
         let before = ball;
         // After the hit the racket takes no further part: at most one hit per stroke (and
         // its reach is not even checked).
-        let active = !hit_before && !(far(k, &ball) && far(k + 1, &ball));
+        let active = !hit_before && (!far(k, &ball) || !far(k + 1, &ball));
         let motion = if active {
             let start = racket.unwrap_or_else(|| state_at(k));
             let end = state_at(k + 1);
