@@ -436,6 +436,48 @@ impl NodeFeatures {
         }
     }
 
+    /// Appends (G_m − mean)·scale to `out`: one node's centred, weighted features for the
+    /// Hessian, with the same arithmetic as [`Self::node_into`] but no intermediate buffer
+    /// and one division per coordinate split.
+    fn push_centred(&self, m: usize, mean: &[f64], scale: f64, out: &mut Vec<f64>) {
+        match self {
+            NodeFeatures::Dense(gt) => {
+                let k = gt.nrows();
+                let g = &gt.as_slice()[m * k..(m + 1) * k];
+                out.extend(g.iter().zip(mean).map(|(x, mu)| (x - mu) * scale));
+            }
+            NodeFeatures::Grid { factors } => {
+                let k = self.k();
+                fn col(f: &DMatrix<f64>, t: usize, k: usize) -> &[f64] {
+                    &f.as_slice()[t * k..(t + 1) * k]
+                }
+                let d = factors.len();
+                let (fs, ft) = (&factors[d - 2], &factors[d - 1]);
+                let (ns, nt) = (fs.ncols(), ft.ncols());
+                let (q, t) = (m / nt, m % nt);
+                let (lead, s_idx) = (q / ns, q % ns);
+                let (a, b) = (col(fs, s_idx, k), col(ft, t, k));
+                if d == 3 {
+                    let c = col(&factors[0], lead, k);
+                    out.extend(
+                        a.iter()
+                            .zip(b)
+                            .zip(c)
+                            .zip(mean)
+                            .map(|(((x, y), z), mu)| (x * y * z - mu) * scale),
+                    );
+                } else {
+                    out.extend(
+                        a.iter()
+                            .zip(b)
+                            .zip(mean)
+                            .map(|((x, y), mu)| (x * y - mu) * scale),
+                    );
+                }
+            }
+        }
+    }
+
     /// G·ν at every node (length M).
     pub fn dot_nu(&self, nu: &[f64]) -> Vec<f64> {
         let mut out = vec![0.0; self.len()];
@@ -752,11 +794,9 @@ impl EmpoweredDual<'_> {
             let scale = if sub_mass > 0.0 { 1.0 / sub_mass } else { 1.0 };
             // Filled node by node without zeroing first (a k×1024 buffer per Hessian).
             let mut centred = Vec::with_capacity(k * subset.len());
-            let mut node = vec![0.0; k];
             for &m in &subset {
-                let sp = (p[m] * scale).sqrt();
-                self.nodes.node_into(m, &mut node);
-                centred.extend(node.iter().zip(gp).map(|(d, mean)| (d - mean) * sp));
+                self.nodes
+                    .push_centred(m, gp, (p[m] * scale).sqrt(), &mut centred);
             }
             let mut cov = DMatrix::<f64>::zeros(k, k);
             if !subset.is_empty() && k > 0 {
