@@ -33,8 +33,10 @@ pub fn log_sum_exp(xs: &[f64]) -> f64 {
 /// softmax(x) written into `out`; returns ln Σ exp(x). The exponentials over the
 /// quadrature nodes dominate an update: they run in [`crate::vexp`]'s vectorised kernel.
 pub(crate) fn softmax_into(xs: &[f64], out: &mut [f64]) -> f64 {
-    out.copy_from_slice(xs);
-    softmax_in_place(out)
+    // Over the common length, as the kernel always did: no panic on a mismatch.
+    let n = xs.len().min(out.len());
+    out[..n].copy_from_slice(&xs[..n]);
+    softmax_in_place(&mut out[..n])
 }
 
 /// [`softmax_into`] overwriting its input, which saves a node-sized buffer per evaluation.
