@@ -33,29 +33,36 @@
 //! (19.9), which had been calibrated on a noise-free gun against the thesis's reward
 //! *losses*. A ball lost off the table or in the net earns the miss reward (≈ 0).
 //!
-//! **β.** Under this reward the thesis's own β do not behave like the thesis's: the
-//! sweep (2 trials of 100 iterations per β, seed 2017, noise 0.003 m/s) gave
+//! **β.** Under this reward the thesis's own β do not behave like the thesis's. The sweep
+//! (2 trials of 100 iterations per β, seed 2017, noise 0.003 m/s), rerun after the
+//! refined re-solve of the dual made every solve converge (the earlier sweep, with a
+//! third to four fifths of the small-β solves ending at the ν bound or the iteration
+//! limit, had given −6.9 nats at β = 1 and −5.6 at β = 2.5):
 //!
 //! | β | 0.1 | 0.3 | 1 | 1.5 | 2 | 2.5 | 3 | 4 | 5 | 7 | 10 | 100 | 1000 | REPS (5 trials) |
 //! |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|
-//! | entropy | −7.0 | −6.8 | −6.9 | −6.0 | −5.8 | −5.6 | −2.3 ± 2.6 | 0.7 | 1.0 | 0.8 | 1.0 | 1.0 | 0.7 | −7.2 |
-//! | reward | 15.9 | 16.1 | 16.1 | 15.3 | 14.9 | 14.7 | 8.4 ± 5.1 | 2.0 | 1.8 | 1.5 | 1.2 | 1.2 | 1.6 | 16.9 |
+//! | entropy | −7.2 | −7.1 | −7.0 | −6.8 | −6.2 | −5.5 | −3.3 ± 3.0 | 0.5 | 0.9 | 0.8 | 1.1 | 0.9 | 1.0 | −7.2 |
+//! | reward | 16.9 | 16.7 | 16.7 | 16.6 | 15.7 | 14.4 | 11.3 ± 4.8 | 2.4 | 1.5 | 1.9 | 1.5 | 1.2 | 1.6 | 16.9 |
 //!
 //! The landings either stay within millimetres of the target or, from β ≈ 3 on, cover
 //! the whole half at a reward near 2; there is no intermediate regime like the thesis's
 //! β = 10 (−3.7 nats for 2.4 % of the reward). [`BETAS`] are therefore matched by
-//! behaviour: 1, the largest grid β whose reward stays within 5 % of REPS's; 2.5, the
-//! largest before the jump; 4, the smallest past it. The claim checks are reported as
-//! they come out; the earlier c = 2 m reward gave a smooth trade-off on a noise-free gun
-//! (entropy −8.4 … 0.9 nats over β = 0.03 … 20 at rewards 19.9 … 12.3), which is why it
-//! had been chosen, and stays available through `reward_offset`.
+//! behaviour, by the rule of the earlier sweep, fixed before this one ran: a trial is
+//! "spread" when its final reward is below half of REPS's; β₁ = 1.5, the largest grid β
+//! whose mean reward stays within 5 % of REPS's; β₂ = 2.5, the largest with no spread
+//! trial (β = 3 had one of two); β₃ = 4, the smallest whose trials are all spread. (The
+//! earlier sweep gave 1 / 2.5 / 4.) The claim checks are reported as they come out; the
+//! earlier c = 2 m reward gave a smooth trade-off on a noise-free gun (entropy −8.4 …
+//! 0.9 nats over β = 0.03 … 20 at rewards 19.9 … 12.3), which is why it had been chosen,
+//! and stays available through `reward_offset`.
 //!
-//! Below β ≈ 1 the landings are so concentrated (millimetres) that the 64 × 64
+//! Below β ≈ 2 the landings are so concentrated (millimetres) that the 64 × 64
 //! quadrature (2.4 cm cells) cannot represent a matching p̂: before the refined re-solve
 //! (`empowered::QuadratureConfig::refine`) most dual solves at β = 1 ended at the ν
 //! bound, at the iteration limit or with the η repair (22 % converged). Now they are
-//! solved again on a grid refined around the landings, and every setting converges in
-//! ≥ 99 % of its updates; the table's notes list the statuses and the refined share.
+//! solved again on a grid refined around the landings (83–96 % of the updates at β ≤ 1.5
+//! in the sweep), and every solve of the sweep converged; the table's notes list the
+//! statuses and the refined share.
 //!
 //! The same β serve the impact-speed experiment, whose outcome quadrature is finer
 //! ([`SPEED_GRID_POINTS`]).
@@ -92,7 +99,7 @@ use crate::ExperimentError;
 
 /// The β values of our three Empowered Skills settings, standing in for the thesis's
 /// 10 / 100 / 1000 (see the module docs for how they were chosen).
-pub const BETAS: [f64; 3] = [1.0, 2.5, 4.0];
+pub const BETAS: [f64; 3] = [1.5, 2.5, 4.0];
 
 /// MORE's KL bound for this task: MORE's own default (the MORE paper's 0.05), set
 /// explicitly because the experiment layer's default ε = 0.5 would apply otherwise. In
@@ -564,7 +571,7 @@ fn tables(
         .collect();
     let mut notes = vec![
         format!(
-            "β: ours {} stand in for the thesis's 10 / 100 / 1000, **matched by behaviour, not by value** (rows matched by position). The reward is TASKS-SPEC.md's min(1/(d + 0.05), 20) for a return on the opponent's half at distance d from the target, and the miss reward (≈ 0) for a ball lost off the table or in the net; it was chosen over 20·2/(d + 2) because its REPS reward (16.9) lies closer to the thesis's 18.12 than that one's (19.9), with the gun noise below. Under this reward the thesis's own β (10 and up) spread the landings over the whole half at a reward of 1.2–1.6, so they are not comparable; in a grid of β ∈ {{0.1, 0.3, 1, 1.5, 2, 2.5, 3, 4, 5, 7, 10, 100, 1000}} (2 trials each) the landing-point entropy stays at −7.0 to −5.6 nats up to β = 2.5 and jumps to +0.7 from β = 4 on (β = 3 flips between the two): no β gives the thesis's intermediate regime (−3.7 nats at −2.4 % reward). Ours: 1, the largest β that keeps REPS's reward within 5 %; 2.5, the largest before the jump; 4, the smallest past it. See the module docs of `reproduce::table_tennis`.",
+            "β: ours {} stand in for the thesis's 10 / 100 / 1000, **matched by behaviour, not by value** (rows matched by position). The reward is TASKS-SPEC.md's min(1/(d + 0.05), 20) for a return on the opponent's half at distance d from the target, and the miss reward (≈ 0) for a ball lost off the table or in the net; it was chosen over 20·2/(d + 2) because its REPS reward (16.9) lies closer to the thesis's 18.12 than that one's (19.9), with the gun noise below. Under this reward the thesis's own β (10 and up) spread the landings over the whole half at a reward of 1.2–1.6, so they are not comparable; in a grid of β ∈ {{0.1, 0.3, 1, 1.5, 2, 2.5, 3, 4, 5, 7, 10, 100, 1000}} (2 trials each, every dual solve converged) the landing-point entropy stays at −7.2 to −5.5 nats up to β = 2.5 and jumps to +0.5 to +1.1 from β = 4 on (β = 3 flips between the two): no β gives the thesis's intermediate regime (−3.7 nats at −2.4 % reward). Ours: 1.5, the largest β that keeps REPS's reward within 5 %; 2.5, the largest with no trial in the spread regime; 4, the smallest with every trial in it. See the module docs of `reproduce::table_tennis`.",
             betas.join(" / ")
         ),
         format!(
