@@ -436,9 +436,6 @@ impl NodeFeatures {
             }
             NodeFeatures::Grid { factors } => {
                 let k = self.k();
-                fn col(f: &DMatrix<f64>, t: usize, k: usize) -> &[f64] {
-                    &f.as_slice()[t * k..(t + 1) * k]
-                }
                 let d = factors.len();
                 let (fs, ft) = (&factors[d - 2], &factors[d - 1]);
                 let (ns, nt) = (fs.ncols(), ft.ncols());
@@ -468,9 +465,6 @@ impl NodeFeatures {
             }
             NodeFeatures::Grid { factors } => {
                 let k = self.k();
-                fn col(f: &DMatrix<f64>, t: usize, k: usize) -> &[f64] {
-                    &f.as_slice()[t * k..(t + 1) * k]
-                }
                 let d = factors.len();
                 let (fs, ft) = (&factors[d - 2], &factors[d - 1]);
                 let (ns, nt) = (fs.ncols(), ft.ncols());
@@ -601,6 +595,11 @@ impl NodeFeatures {
             }
         }
     }
+}
+
+/// Column t (length k) of a k×n factor matrix.
+fn col(f: &DMatrix<f64>, t: usize, k: usize) -> &[f64] {
+    &f.as_slice()[t * k..(t + 1) * k]
 }
 
 /// About this many quadrature nodes estimate the outcome part of the dual's Hessian.

@@ -14,41 +14,45 @@
 //! scalar kernel). It is within 2 ulp of libm's `exp` (a test checks it), and the sums
 //! use four fixed lanes, so their order is the same everywhere.
 
+const LOG2E: f64 = std::f64::consts::LOG2_E;
+// Adding 1.5·2⁵² rounds to the nearest integer and leaves it in the low mantissa bits.
+const SHIFT: f64 = 6_755_399_441_055_744.0;
+// ln 2 split so that n·LN2_HI is exact for |n| < 2¹¹ (fdlibm's constants).
+const LN2_HI: f64 = 0.693_145_751_953_125;
+const LN2_LO: f64 = 1.428_606_820_309_417_3e-6;
+const LOW: f64 = -708.0;
+const HIGH: f64 = 709.0;
+/// The Taylor coefficients 1/13!, then 1/12! … 1/0!, in Horner order.
+const C0: f64 = 1.0 / 6_227_020_800.0;
+const C: [f64; 13] = [
+    1.0 / 479_001_600.0,
+    1.0 / 39_916_800.0,
+    1.0 / 3_628_800.0,
+    1.0 / 362_880.0,
+    1.0 / 40_320.0,
+    1.0 / 5_040.0,
+    1.0 / 720.0,
+    1.0 / 120.0,
+    1.0 / 24.0,
+    1.0 / 6.0,
+    0.5,
+    1.0,
+    1.0,
+];
+
 /// exp(x) for x ∈ [−708, 709] by Cody–Waite reduction x = n·ln 2 + r, |r| ≤ ln 2 / 2,
 /// the degree-13 Taylor polynomial of exp(r) (truncation error below 1e-17 relative)
 /// and the scale 2ⁿ built in the exponent bits. Below −708 it returns 0 (libm's results
 /// there are below 3e-308); above 709, exp(709); NaN stays NaN.
 #[inline(always)]
 pub(crate) fn exp(x: f64) -> f64 {
-    const LOG2E: f64 = std::f64::consts::LOG2_E;
-    // Adding 1.5·2⁵² rounds to the nearest integer and leaves it in the low mantissa bits.
-    const SHIFT: f64 = 6_755_399_441_055_744.0;
-    // ln 2 split so that n·LN2_HI is exact for |n| < 2¹¹ (fdlibm's constants).
-    const LN2_HI: f64 = 0.693_145_751_953_125;
-    const LN2_LO: f64 = 1.428_606_820_309_417_3e-6;
-    const LOW: f64 = -708.0;
-    const HIGH: f64 = 709.0;
     let xc = if x > LOW { x } else { LOW };
     let xc = if xc < HIGH { xc } else { HIGH };
     let kd = xc * LOG2E + SHIFT;
     let n = kd - SHIFT;
     let r = (xc - n * LN2_HI) - n * LN2_LO;
-    let mut p = 1.0 / 6_227_020_800.0;
-    for c in [
-        1.0 / 479_001_600.0,
-        1.0 / 39_916_800.0,
-        1.0 / 3_628_800.0,
-        1.0 / 362_880.0,
-        1.0 / 40_320.0,
-        1.0 / 5_040.0,
-        1.0 / 720.0,
-        1.0 / 120.0,
-        1.0 / 24.0,
-        1.0 / 6.0,
-        0.5,
-        1.0,
-        1.0,
-    ] {
+    let mut p = C0;
+    for c in C {
         p = p * r + c;
     }
     // The low 12 bits of kd's pattern hold n + 1023 ∈ [1, 2046] after the add; shifted
@@ -94,28 +98,7 @@ pub(crate) fn exp_shifted_sum(xs: &mut [f64], shift: f64) -> f64 {
 mod simd {
     use std::arch::x86_64::*;
 
-    const LOG2E: f64 = std::f64::consts::LOG2_E;
-    const SHIFT: f64 = 6_755_399_441_055_744.0;
-    const LN2_HI: f64 = 0.693_145_751_953_125;
-    const LN2_LO: f64 = 1.428_606_820_309_417_3e-6;
-    const LOW: f64 = -708.0;
-    const HIGH: f64 = 709.0;
-    const C0: f64 = 1.0 / 6_227_020_800.0;
-    const C: [f64; 13] = [
-        1.0 / 479_001_600.0,
-        1.0 / 39_916_800.0,
-        1.0 / 3_628_800.0,
-        1.0 / 362_880.0,
-        1.0 / 40_320.0,
-        1.0 / 5_040.0,
-        1.0 / 720.0,
-        1.0 / 120.0,
-        1.0 / 24.0,
-        1.0 / 6.0,
-        0.5,
-        1.0,
-        1.0,
-    ];
+    use super::{C, C0, HIGH, LN2_HI, LN2_LO, LOG2E, LOW, SHIFT};
 
     /// Runs the vector kernel over the longest prefix of whole vectors the CPU offers and
     /// returns its length; `acc` holds the four lane sums.
