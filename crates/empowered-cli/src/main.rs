@@ -187,7 +187,7 @@ enum Which {
 
 #[derive(Args)]
 struct ReproduceArgs {
-    /// Results folder [default: results/reaching or results/table-tennis].
+    /// Results folder [default: results/<experiment>, or results for `all`].
     #[arg(long)]
     out: Option<PathBuf>,
     /// Continue an interrupted run in the same folder.

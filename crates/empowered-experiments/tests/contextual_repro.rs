@@ -46,6 +46,14 @@ fn tiny_reproduction_writes_table_summary_and_figures() {
         assert!(table.contains(needle), "table lacks {needle:?}:\n{table}");
     }
     assert_eq!(report.checks.len(), 2);
+    // The report marks each claim as holding or failing, never as a bare measurement.
+    for c in &report.checks {
+        assert_ne!(
+            empowered_experiments::reproduce::report::verdict(c),
+            empowered_experiments::reproduce::report::Verdict::Info,
+            "{c}"
+        );
+    }
 
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();

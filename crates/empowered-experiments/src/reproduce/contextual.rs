@@ -657,17 +657,18 @@ fn claim(rows: &[SettingResult], trials: usize) -> (String, bool) {
     }
     let entropy_ok = diff > SIGNIFICANCE * se;
     let reward_ok = mid.kept_improvement >= KEPT_IMPROVEMENT;
-    let verdict = |b: bool| if b { "PASS" } else { "FAIL" };
+    // The report's marks read ": yes" / ": NO", the wording of every other claim.
+    let verdict = super::table_tennis::yes;
     (
         format!(
-            "{} vs cREPS: per-context outcome entropy {:+.2} nats ({:.1} standard errors, needed > {SIGNIFICANCE}) — {}; keeps {:.1} % of cREPS's reward improvement (needed ≥ {:.0} %) — {}",
+            "{} vs cREPS: per-context outcome entropy more than {SIGNIFICANCE} standard errors above: {} ({:+.2} nats, {:.1} standard errors); keeps ≥ {:.0} % of cREPS's reward improvement: {} ({:.1} %)",
             mid.label,
+            verdict(entropy_ok),
             diff,
             diff / se,
-            verdict(entropy_ok),
-            100.0 * mid.kept_improvement,
             100.0 * KEPT_IMPROVEMENT,
-            verdict(reward_ok)
+            verdict(reward_ok),
+            100.0 * mid.kept_improvement,
         ),
         entropy_ok && reward_ok,
     )
