@@ -204,7 +204,8 @@ pub struct TrialOutcome {
     pub returned: f64,
     /// Policy entropy at the end.
     pub policy_entropy: f64,
-    /// Outcomes per test context (for the figures).
+    /// The successful rollouts' outcomes per test context, for the figures (a failed
+    /// rollout's outcome is a stand-in, such as a missed ball clamped onto the region).
     pub outcomes: Vec<Vec<Vec<f64>>>,
     /// Largest KL of any update (must be ≤ ε).
     pub max_kl: f64,
@@ -365,7 +366,6 @@ fn evaluate<T: ContextualTask>(
     let mut successes = Vec::with_capacity(contexts.len());
     for (j, c) in contexts.iter().enumerate() {
         let cond = policy.conditional(c)?;
-        let mut os = Vec::with_capacity(SAMPLES_PER_TEST_CONTEXT);
         let mut good = Vec::with_capacity(SAMPLES_PER_TEST_CONTEXT);
         for s in 0..SAMPLES_PER_TEST_CONTEXT {
             let theta = cond.sample(&mut stream(
@@ -384,19 +384,18 @@ fn evaluate<T: ContextualTask>(
             ok += usize::from(r.failure.is_none());
             count += 1;
             if r.failure.is_none() {
-                good.push(r.outcome.clone());
+                good.push(r.outcome);
             }
-            os.push(r.outcome);
         }
         // A failed rollout's outcome is a stand-in (a missed ball is clamped onto the
         // region's edge), and identical stand-ins would make the fitted covariance
         // singular: the entropy is that of the successful rollouts' outcomes.
+        outcomes.push(good.clone());
         if good.len() >= MIN_SUCCESSES {
             entropy += gaussian_fit_entropy(&good);
             used += 1;
             successes.push(good);
         }
-        outcomes.push(os);
     }
     let (between_spread, within_spread) = spreads(&successes);
     Ok(Evaluation {
@@ -922,7 +921,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<ReproduceReport, ExperimentE
     ];
     figures.push(outcome_figure(
         &results[1],
-        "Contextual table tennis: landing points of 20 samples for 4 held-out incoming balls (trial 1)",
+        "Contextual table tennis: landing points of the returned balls among 20 samples for 4 held-out incoming balls (trial 1)",
         table_shapes,
         None,
         out.join("fig_contextual_table_tennis_landings"),
