@@ -80,7 +80,18 @@ impl<'a> Batch<'a> {
 }
 
 /// How a dual solve ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+///
+/// One spelling everywhere: serde, [`SolverStatus::as_str`], `Display` and `FromStr` all
+/// use the snake_case name (`"converged"`, `"bound_hit"`, ...), so the JSONL logs, the
+/// `update` command's JSON and the Python package agree.
+///
+/// ```
+/// use empowered::SolverStatus;
+/// assert_eq!(SolverStatus::BoundHit.as_str(), "bound_hit");
+/// assert_eq!("bound_hit".parse::<SolverStatus>(), Ok(SolverStatus::BoundHit));
+/// assert_eq!(SolverStatus::Converged.to_string(), "converged");
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 #[non_exhaustive]
 pub enum SolverStatus {
@@ -96,6 +107,56 @@ pub enum SolverStatus {
     Rejected,
     /// No dual to solve (CMA-ES).
     NotApplicable,
+}
+
+impl SolverStatus {
+    /// Every status, in declaration order.
+    pub const ALL: [SolverStatus; 6] = [
+        SolverStatus::Converged,
+        SolverStatus::MaxIterations,
+        SolverStatus::BoundHit,
+        SolverStatus::Fallback,
+        SolverStatus::Rejected,
+        SolverStatus::NotApplicable,
+    ];
+
+    /// The snake_case name, as serde writes it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SolverStatus::Converged => "converged",
+            SolverStatus::MaxIterations => "max_iterations",
+            SolverStatus::BoundHit => "bound_hit",
+            SolverStatus::Fallback => "fallback",
+            SolverStatus::Rejected => "rejected",
+            SolverStatus::NotApplicable => "not_applicable",
+        }
+    }
+
+    /// Whether the dual converged to tolerance: not at a bound, not repaired, not at the
+    /// iteration limit.
+    pub fn is_converged(self) -> bool {
+        self == SolverStatus::Converged
+    }
+}
+
+impl std::fmt::Display for SolverStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl std::str::FromStr for SolverStatus {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        SolverStatus::ALL
+            .into_iter()
+            .find(|x| x.as_str() == s)
+            .ok_or_else(|| {
+                let names: Vec<&str> = SolverStatus::ALL.iter().map(|x| x.as_str()).collect();
+                format!("unknown solver status {s:?}; expected one of {}", names.join(", "))
+            })
+    }
 }
 
 /// Everything an update did, for logs and for users who want to check the mathematics.
@@ -228,4 +289,20 @@ pub fn sample_population(dist: &Gaussian, n: usize, seed: u64, iteration: usize)
             ))
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::SolverStatus;
+
+    #[test]
+    fn status_names_agree_with_serde() {
+        for s in SolverStatus::ALL {
+            let json = serde_json::to_string(&s).unwrap();
+            assert_eq!(json, format!("\"{}\"", s.as_str()));
+            assert_eq!(s.as_str().parse::<SolverStatus>(), Ok(s));
+            assert_eq!(serde_json::from_str::<SolverStatus>(&json).unwrap(), s);
+        }
+        assert!("Converged".parse::<SolverStatus>().is_err());
+    }
 }
