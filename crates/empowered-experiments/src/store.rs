@@ -26,9 +26,9 @@ use crate::runner::TrialResult;
 use crate::ExperimentError;
 
 /// Writes `bytes` to `path` atomically (temporary file + rename), through the same path
-/// as the figures ([`empowered_plot::write_atomic`]).
+/// as the figures ([`empowered_io::write_atomic`]).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ExperimentError> {
-    empowered_plot::write_atomic(path, bytes)
+    empowered_io::write_atomic(path, bytes)
         .map_err(|e| ExperimentError::Io(format!("cannot write {}: {e}", path.display())))
 }
 
@@ -82,7 +82,7 @@ fn remove_stale_temporaries(dir: &Path, depth: usize) -> usize {
         if kind.is_dir() && depth > 0 {
             removed += remove_stale_temporaries(&e.path(), depth - 1);
         } else if kind.is_file()
-            && (empowered_plot::is_temporary(&name) || name == ".write-probe")
+            && (empowered_io::is_temporary(&name) || name == ".write-probe")
             && fs::remove_file(e.path()).is_ok()
         {
             removed += 1;
@@ -137,7 +137,7 @@ impl Store {
         // temporary marker, so that a kill right here leaves nothing the next run keeps.
         let probe = root.join(format!(
             ".write-probe{}{}",
-            empowered_plot::TEMP_MARKER,
+            empowered_io::TEMP_MARKER,
             std::process::id()
         ));
         if let Err(e) = fs::write(&probe, b"") {

@@ -8,8 +8,8 @@ use plotters::prelude::*;
 use crate::clip;
 use crate::error::{check_finite, check_opacity, check_panel_size};
 use crate::render::{
-    auto_columns, draw_target, panel_chart, write_scene, Axes, Bounds, DrawResult, Layout, Legend,
-    Scene, Swatch, Written,
+    auto_columns, panel_chart, write_scene, Axes, Bounds, DrawResult, Layout, Legend, Scene,
+    Swatch, Written,
 };
 use crate::style::{palette, Rgb};
 use crate::PlotError;
@@ -205,7 +205,7 @@ impl Scene for ArmScene<'_> {
                 ))?;
             }
             if let Some(t) = panel.target {
-                draw_target(&mut chart, (t[0], t[1]))?;
+                clip::draw_target(&mut chart, (t[0], t[1]))?;
             }
         }
         Ok(())

@@ -8,6 +8,7 @@
 use plotters::prelude::*;
 
 use crate::render::{Chart, DrawResult};
+use crate::style::{Marker, Rgb};
 
 /// The visible data ranges of a chart.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -215,6 +216,52 @@ pub(crate) fn circles<DB: DrawingBackend>(
             .filter(|p| p.0.is_finite() && p.1.is_finite() && bx.contains(*p))
             .map(|p| Circle::new(p, r, style)),
     )?;
+    Ok(())
+}
+
+/// Draws a red target cross at a data coordinate (nothing if it is off the axes).
+pub(crate) fn draw_target<DB: DrawingBackend>(
+    chart: &mut Chart<'_, DB>,
+    at: (f64, f64),
+) -> DrawResult<DB> {
+    if ClipBox::of(chart).contains(at) {
+        chart.draw_series(std::iter::once(Cross::new(
+            at,
+            7,
+            Rgb::TARGET.rgb().stroke_width(2),
+        )))?;
+    }
+    Ok(())
+}
+
+/// Draws markers at data coordinates, skipping non-finite points and those off the axes.
+pub(crate) fn draw_points<DB: DrawingBackend>(
+    chart: &mut Chart<'_, DB>,
+    points: &[(f64, f64)],
+    marker: Marker,
+    r: i32,
+    color: Rgb,
+    opacity: f64,
+) -> DrawResult<DB> {
+    let style = color.rgb().mix(opacity).filled();
+    let bx = ClipBox::of(chart);
+    let pts = points
+        .iter()
+        .copied()
+        .filter(|&(x, y)| x.is_finite() && y.is_finite() && bx.contains((x, y)));
+    match marker {
+        Marker::Circle => {
+            chart.draw_series(pts.map(|p| Circle::new(p, r, style)))?;
+        }
+        Marker::Square => {
+            chart.draw_series(
+                pts.map(|p| EmptyElement::at(p) + Rectangle::new([(-r, -r), (r, r)], style)),
+            )?;
+        }
+        Marker::Triangle => {
+            chart.draw_series(pts.map(|p| TriangleMarker::new(p, r + 1, style)))?;
+        }
+    }
     Ok(())
 }
 

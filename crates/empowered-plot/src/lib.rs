@@ -55,7 +55,6 @@
 #![warn(missing_docs)]
 
 mod arms;
-mod atomic;
 mod clip;
 mod curves;
 mod distributions;
@@ -68,7 +67,6 @@ mod table;
 mod trajectories;
 
 pub use arms::{arm_postures, ArmPanel, ArmPostures};
-pub use atomic::{is_temporary, write_atomic, TEMP_MARKER};
 pub use curves::{learning_curves, CurvePanel, CurveSeries, LearningCurves, YScale};
 pub use distributions::{strip_or_histogram, DistributionStyle, Distributions, ValueGroup};
 pub use error::PlotError;

@@ -8,7 +8,6 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use crate::clip::ClipBox;
 use crate::style::{ensure_font, Marker, Rgb, FONT};
 use crate::PlotError;
 
@@ -148,8 +147,8 @@ pub(crate) fn write_scene<S: Scene>(scene: &S, stem: &Path) -> Result<Written, P
             .map_err(io(&png))?;
         writer.finish().map_err(to_io).map_err(io(&png))?;
     }
-    crate::write_atomic(&png, &png_bytes).map_err(io(&png))?;
-    crate::write_atomic(&svg, svg_text.as_bytes()).map_err(io(&svg))?;
+    empowered_io::write_atomic(&png, &png_bytes).map_err(io(&png))?;
+    empowered_io::write_atomic(&svg, svg_text.as_bytes()).map_err(io(&svg))?;
     Ok(Written { png, svg })
 }
 
@@ -686,52 +685,6 @@ pub(crate) fn fmt_log_tick(v: f64) -> String {
     } else {
         format!("{m:.1}e{e}")
     }
-}
-
-/// Draws a red target cross at a data coordinate (nothing if it is off the axes).
-pub(crate) fn draw_target<DB: DrawingBackend>(
-    chart: &mut Chart<'_, DB>,
-    at: (f64, f64),
-) -> DrawResult<DB> {
-    if ClipBox::of(chart).contains(at) {
-        chart.draw_series(std::iter::once(Cross::new(
-            at,
-            7,
-            Rgb::TARGET.rgb().stroke_width(2),
-        )))?;
-    }
-    Ok(())
-}
-
-/// Draws markers at data coordinates, skipping non-finite points and those off the axes.
-pub(crate) fn draw_points<DB: DrawingBackend>(
-    chart: &mut Chart<'_, DB>,
-    points: &[(f64, f64)],
-    marker: Marker,
-    r: i32,
-    color: Rgb,
-    opacity: f64,
-) -> DrawResult<DB> {
-    let style = color.rgb().mix(opacity).filled();
-    let bx = ClipBox::of(chart);
-    let pts = points
-        .iter()
-        .copied()
-        .filter(|&(x, y)| x.is_finite() && y.is_finite() && bx.contains((x, y)));
-    match marker {
-        Marker::Circle => {
-            chart.draw_series(pts.map(|p| Circle::new(p, r, style)))?;
-        }
-        Marker::Square => {
-            chart.draw_series(
-                pts.map(|p| EmptyElement::at(p) + Rectangle::new([(-r, -r), (r, r)], style)),
-            )?;
-        }
-        Marker::Triangle => {
-            chart.draw_series(pts.map(|p| TriangleMarker::new(p, r + 1, style)))?;
-        }
-    }
-    Ok(())
 }
 
 #[cfg(test)]

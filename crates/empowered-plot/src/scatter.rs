@@ -8,8 +8,8 @@ use plotters::prelude::*;
 use crate::clip;
 use crate::error::{check_finite, check_opacity, check_panel_size, check_range};
 use crate::render::{
-    auto_columns, draw_points, draw_target, panel_chart, write_scene, Axes, Bounds, Chart,
-    DrawResult, Layout, Legend, Scene, Swatch, Written,
+    auto_columns, panel_chart, write_scene, Axes, Bounds, Chart, DrawResult, Layout, Legend, Scene,
+    Swatch, Written,
 };
 use crate::style::{palette, Marker, Rgb};
 use crate::PlotError;
@@ -344,7 +344,7 @@ impl Scene for ScatterScene<'_> {
             }
             for (i, set) in panel.sets.iter().enumerate() {
                 let pts: Vec<(f64, f64)> = set.points.iter().map(|p| (p[0], p[1])).collect();
-                draw_points(
+                clip::draw_points(
                     &mut chart,
                     &pts,
                     set.marker,
@@ -354,7 +354,7 @@ impl Scene for ScatterScene<'_> {
                 )?;
             }
             if let Some(t) = panel.target {
-                draw_target(&mut chart, (t[0], t[1]))?;
+                clip::draw_target(&mut chart, (t[0], t[1]))?;
             }
         }
         Ok(())

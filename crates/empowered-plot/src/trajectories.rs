@@ -8,8 +8,7 @@ use plotters::prelude::*;
 use crate::clip;
 use crate::error::{check_finite, check_opacity, check_panel_size};
 use crate::render::{
-    draw_target, panel_chart, write_scene, Axes, Bounds, DrawResult, Layout, Legend, Scene, Swatch,
-    Written,
+    panel_chart, write_scene, Axes, Bounds, DrawResult, Layout, Legend, Scene, Swatch, Written,
 };
 use crate::scatter::{draw_shape, Shape};
 use crate::style::{palette, Rgb};
@@ -279,7 +278,7 @@ impl Scene for TrajScene<'_> {
                 }
                 if let Some(q) = panel.target {
                     let at = if row == 0 { (q[1], cz) } else { (q[1], q[0]) };
-                    draw_target(&mut chart, at)?;
+                    clip::draw_target(&mut chart, at)?;
                 }
             }
         }

@@ -2,6 +2,7 @@
 //! PNG, and a full disk a truncated PNG and SVG): each file appears whole or not at all,
 //! and a failed write leaves no temporary file behind.
 
+use empowered_io::is_temporary;
 use empowered_plot::*;
 
 fn figure() -> LearningCurves {
@@ -49,16 +50,4 @@ fn a_failed_write_leaves_the_old_file_and_no_temporary() {
     assert!(matches!(r, Err(PlotError::Io { .. })), "{r:?}");
     assert_eq!(names(dir.path()), ["fig.png"]);
     assert!(!names(dir.path()).iter().any(|n| is_temporary(n)));
-}
-
-#[test]
-fn write_atomic_cleans_up_on_failure() {
-    let dir = tempfile::tempdir().unwrap();
-    let missing = dir.path().join("no/such/folder/x.json");
-    assert!(write_atomic(&missing, b"{}").is_err());
-    let target = dir.path().join("x.json");
-    std::fs::create_dir(&target).unwrap();
-    std::fs::write(target.join("inside"), b"x").unwrap();
-    assert!(write_atomic(&target, b"{}").is_err());
-    assert_eq!(names(dir.path()), ["x.json"]);
 }

@@ -154,7 +154,10 @@ impl std::str::FromStr for SolverStatus {
             .find(|x| x.as_str() == s)
             .ok_or_else(|| {
                 let names: Vec<&str> = SolverStatus::ALL.iter().map(|x| x.as_str()).collect();
-                format!("unknown solver status {s:?}; expected one of {}", names.join(", "))
+                format!(
+                    "unknown solver status {s:?}; expected one of {}",
+                    names.join(", ")
+                )
             })
     }
 }
