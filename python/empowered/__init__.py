@@ -2,7 +2,9 @@
 
 Diversity-seeking episodic policy search after *Empowered Skills* (A. Gabriel, 2017):
 Gaussian search distributions, episodic REPS, Empowered Skills with continuous or finite
-outcomes, MORE and CMA-ES, each behind ``ask()`` / ``tell()``.
+outcomes, MORE and CMA-ES, each behind ``ask()`` / ``tell()``. The episodic algorithms
+share the base class :class:`SearchAlgorithm`, the contextual ones (``ask(contexts)``)
+:class:`ContextualSearchAlgorithm`, so ``isinstance`` tells the two families apart.
 
 >>> import numpy as np, empowered as em
 >>> dist = em.Gaussian(np.zeros(2), 0.04 * np.eye(2))
@@ -23,10 +25,12 @@ from ._core import (
     CmaEs,
     ContextualEmpoweredSkills,
     ContextualReps,
+    ContextualSearchAlgorithm,
     EmpoweredSkills,
     Gaussian,
     More,
     Reps,
+    SearchAlgorithm,
     UpdateReport,
     __version__,
 )
@@ -36,10 +40,12 @@ __all__ = [
     "CmaEs",
     "ContextualEmpoweredSkills",
     "ContextualReps",
+    "ContextualSearchAlgorithm",
     "EmpoweredSkills",
     "Gaussian",
     "More",
     "Reps",
+    "SearchAlgorithm",
     "UpdateReport",
     "metrics",
     "tasks",

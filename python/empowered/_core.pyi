@@ -1,12 +1,13 @@
 """Type stubs of the Rust extension ``empowered._core``."""
 
-from typing import Any, Dict, List, Optional, Tuple
+from typing import Any, Dict, List, Optional, Tuple, TypeVar
 
 import numpy as np
 import numpy.typing as npt
 
 ArrayLike = npt.ArrayLike
 F64 = npt.NDArray[np.float64]
+_A = TypeVar("_A", bound="SearchAlgorithm")
 
 __version__: str
 
@@ -41,7 +42,7 @@ class UpdateReport:
     def iteration(self) -> int: ...
     @property
     def eta(self) -> Optional[float]:
-        """The KL multiplier η."""
+        """The KL multiplier η (None for CMA-ES)."""
     @property
     def mu(self) -> F64:
         """The feature multipliers μ (empty without outcomes)."""
@@ -67,7 +68,8 @@ class UpdateReport:
     def status(self) -> str:
         """"converged", "max_iterations", "bound_hit", "fallback", "rejected" or "not_applicable"."""
     @property
-    def solver_status(self) -> str: ...
+    def solver_status(self) -> str:
+        """The same as ``status``."""
     @property
     def entropy_before(self) -> float: ...
     @property
@@ -82,7 +84,10 @@ class UpdateReport:
     def notes(self) -> List[str]: ...
     def to_dict(self) -> Dict[str, Any]: ...
 
-class _Algorithm:
+class SearchAlgorithm:
+    """The base class of the episodic algorithms (not constructible itself): ask/tell over a
+    Gaussian search distribution. Each subclass adds its ``tell(thetas, rewards, ...)``."""
+
     def ask(self) -> F64:
         """The next population, (population_size, dim) float64."""
     @property
@@ -97,24 +102,24 @@ class _Algorithm:
     def name(self) -> str: ...
     @property
     def config(self) -> Dict[str, Any]: ...
-    def copy(self) -> "_Algorithm":
+    def copy(self: _A) -> _A:
         """An independent copy of the whole state."""
 
-class Reps(_Algorithm):
+class Reps(SearchAlgorithm):
     """Episodic REPS. Keywords: the fields of ``RepsConfig`` (epsilon, population_size,
     seed, max_iterations, covariance_floor)."""
 
     def __init__(self, distribution: Gaussian, **config: Any) -> None: ...
     def tell(self, thetas: ArrayLike, rewards: ArrayLike) -> UpdateReport: ...
 
-class More(_Algorithm):
+class More(SearchAlgorithm):
     """MORE. Keywords: the fields of ``MoreConfig`` (epsilon, gamma, h0, pool_size, ridge,
     population_size, seed)."""
 
     def __init__(self, distribution: Gaussian, **config: Any) -> None: ...
     def tell(self, thetas: ArrayLike, rewards: ArrayLike) -> UpdateReport: ...
 
-class CmaEs(_Algorithm):
+class CmaEs(SearchAlgorithm):
     """CMA-ES, maximising. Keywords: population_size, seed."""
 
     def __init__(self, mean: ArrayLike, sigma0: float, **config: Any) -> None: ...
@@ -124,7 +129,7 @@ class CmaEs(_Algorithm):
     @property
     def covariance(self) -> F64: ...
 
-class EmpoweredSkills(_Algorithm):
+class EmpoweredSkills(SearchAlgorithm):
     """Empowered Skills over the outcome box [lower, upper], or over ``categories=K``
     finite outcomes. Keywords: the fields of ``EmpoweredConfig`` (epsilon, beta,
     population_size, seed, features, quadrature, matching, nu_bound, max_iterations,
@@ -147,7 +152,10 @@ class EmpoweredSkills(_Algorithm):
     @property
     def categories(self) -> Optional[int]: ...
 
-class _Contextual:
+class ContextualSearchAlgorithm:
+    """The base class of the contextual algorithms (not constructible itself): a
+    linear-Gaussian policy π(θ | c) = N(a + A·φ(c), Σ) behind ``ask(contexts)`` / ``tell``."""
+
     def ask(self, contexts: ArrayLike) -> F64: ...
     def mean(self, context: ArrayLike) -> F64: ...
     def conditional(self, context: ArrayLike) -> Gaussian: ...
@@ -170,7 +178,7 @@ class _Contextual:
     @property
     def config(self) -> Dict[str, Any]: ...
 
-class ContextualReps(_Contextual):
+class ContextualReps(ContextualSearchAlgorithm):
     """Contextual REPS with the policy π(θ | c) = N(a + A·φ(c), Σ), φ "linear" or
     "quadratic". Keywords: the fields of ``ContextualRepsConfig`` (epsilon, seed,
     value_features, regularizer, max_iterations, feature_tolerance)."""
@@ -180,7 +188,7 @@ class ContextualReps(_Contextual):
     ) -> None: ...
     def tell(self, thetas: ArrayLike, contexts: ArrayLike, rewards: ArrayLike) -> UpdateReport: ...
 
-class ContextualEmpoweredSkills(_Contextual):
+class ContextualEmpoweredSkills(ContextualSearchAlgorithm):
     """Contextual Empowered Skills over the outcome box [lower, upper]. Keywords: the fields
     of ``ContextualEmpoweredConfig`` (epsilon, beta, seed, features, quadrature, nu_bound,
     max_iterations, feature_tolerance, value_features, regularizer)."""
@@ -199,7 +207,10 @@ class ContextualEmpoweredSkills(_Contextual):
         self, thetas: ArrayLike, contexts: ArrayLike, rewards: ArrayLike, outcomes: ArrayLike
     ) -> UpdateReport: ...
 
-class _Task:
+class Task:
+    """The base class of the tasks (not constructible itself): a black-box function from θ
+    to a reward and an outcome vector."""
+
     @property
     def dim(self) -> int: ...
     @property
@@ -224,15 +235,21 @@ class _Task:
         self, thetas: ArrayLike, seed: int = 0, iteration: int = 0, start: int = 0
     ) -> Tuple[F64, F64]: ...
 
-class Reaching(_Task):
+class Reaching(Task):
+    """The 5-link planar reaching arm of the thesis's section 5.1. Keywords: the fields of
+    ``ReachingConfig``."""
+
     def __init__(self, **config: Any) -> None: ...
 
-class TableTennis(_Task):
+class TableTennis(Task):
+    """Robot table tennis of the thesis's section 5.2. Keywords: the fields of
+    ``TableTennisConfig`` (``outcome="landing_point"`` or ``"impact_speed"``, ...)."""
+
     def __init__(self, **config: Any) -> None: ...
 
 def gaussian_entropy(points: ArrayLike) -> float: ...
 def knn_entropy(points: ArrayLike, k: int = 3) -> float: ...
 def _time_ask_tell(
-    algorithm: _Algorithm, rewards: ArrayLike, outcomes: Optional[ArrayLike] = None, repeats: int = 100
+    algorithm: SearchAlgorithm, rewards: ArrayLike, outcomes: Optional[ArrayLike] = None, repeats: int = 100
 ) -> List[int]:
     """Benchmark support: nanoseconds of ``repeats`` clone + ask + tell runs, timed in Rust."""

@@ -27,7 +27,7 @@ __all__ = ["evaluate"]
 def _takes_indices(obj: Any) -> bool:
     from . import _core
 
-    if isinstance(obj, (_core.Reaching, _core.TableTennis)):
+    if isinstance(obj, _core.Task):
         return True
     try:
         params = inspect.signature(obj.rollouts).parameters
@@ -63,7 +63,7 @@ def _rollouts(boxed: list, thetas: np.ndarray, kwargs: dict) -> Tuple[np.ndarray
 def _put(task: Any):
     from . import _core
 
-    if not isinstance(task, (_core.Reaching, _core.TableTennis)):
+    if not isinstance(task, _core.Task):
         return ray.put(task)  # a user's object may change between calls
     hit = _DRIVER_REFS.get(id(task))
     if hit is not None and hit[0] is task:

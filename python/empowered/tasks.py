@@ -2,14 +2,14 @@
 
 ``Reaching(**config)`` is the 5-link planar arm of section 5.1, ``TableTennis(**config)``
 the 9-DoF robot table tennis of section 5.2 (``outcome="landing_point"`` or
-``"impact_speed"``). Keyword arguments are the fields of the Rust ``ReachingConfig`` /
-``TableTennisConfig``; unknown names raise ``ValueError``.
+``"impact_speed"``), both subclasses of :class:`Task`. Keyword arguments are the fields
+of the Rust ``ReachingConfig`` / ``TableTennisConfig``; unknown names raise ``ValueError``.
 
 ``task.rollouts(thetas, seed=0, iteration=0, start=0)`` runs every row in parallel with
 the GIL released; row ``i`` draws its noise from ``(seed, iteration, start + i)``, so a
 population split into chunks (on Ray, say) gives the same numbers as one call.
 """
 
-from ._core import Reaching, TableTennis
+from ._core import Reaching, TableTennis, Task
 
-__all__ = ["Reaching", "TableTennis"]
+__all__ = ["Reaching", "TableTennis", "Task"]

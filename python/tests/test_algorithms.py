@@ -216,6 +216,45 @@ def test_pickle_round_trip_mid_run(dist, name):
     np.testing.assert_array_equal(alg.distribution.cov, copy.distribution.cov)
 
 
+@pytest.mark.parametrize("name", ["reps", "more", "cmaes", "empowered", "empowered_finite"])
+def test_copy_is_independent_and_of_the_same_class(dist, name):
+    import copy as copy_module
+
+    alg = make_all(dist)[name]
+    assert isinstance(alg, em.SearchAlgorithm)
+    assert repr(alg) == f"{type(alg).__name__}(dim=3, population_size=12, iteration=0)"
+    thetas = alg.ask()
+    tell(alg, name, thetas, toy_rewards(thetas))
+    copies = [alg.copy(), copy_module.copy(alg), copy_module.deepcopy(alg)]
+    for c in copies:
+        assert type(c) is type(alg) and c is not alg and c.iteration == 1
+    # Advancing a copy leaves the original where it was ...
+    a = copies[0].ask()
+    tell(copies[0], name, a, toy_rewards(a))
+    assert copies[0].iteration == 2 and alg.iteration == 1
+    # ... and the original then takes the same step.
+    b = alg.ask()
+    np.testing.assert_array_equal(a, b)
+    tell(alg, name, b, toy_rewards(b))
+    np.testing.assert_array_equal(alg.distribution.cov, copies[0].distribution.cov)
+
+
+def test_time_ask_tell_checks_its_input(dist):
+    from empowered import _core
+
+    es = make_all(dist)["empowered"]
+    thetas = es.copy().ask()
+    times = _core._time_ask_tell(es, toy_rewards(thetas), thetas[:, :2], repeats=2)
+    assert len(times) == 2 and all(t > 0 for t in times)
+    reps = make_all(dist)["reps"]
+    with pytest.raises(ValueError, match="takes no outcomes"):
+        _core._time_ask_tell(reps, toy_rewards(thetas), thetas[:, :2])
+    with pytest.raises(ValueError, match=r"rewards has shape \(11,\), expected \(12,\)"):
+        _core._time_ask_tell(reps, toy_rewards(thetas)[:-1])
+    with pytest.raises(TypeError):
+        _core._time_ask_tell(dist, toy_rewards(thetas))
+
+
 def test_corrupt_state_is_a_value_error():
     with pytest.raises(ValueError, match="invalid pickled state"):
         em.Reps._from_state(b"{not json")

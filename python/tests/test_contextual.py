@@ -69,6 +69,7 @@ def test_kl_bound_holds_and_the_context_map_is_learned(which):
             quadrature={"grid_points_per_dim": 16},
         )
     assert alg.dim == 2 and alg.context_dim == 2 and alg.iteration == 0
+    assert isinstance(alg, em.ContextualSearchAlgorithm) and not isinstance(alg, em.SearchAlgorithm)
     for t in range(30):
         c = contexts_for(t, 40)
         thetas = alg.ask(c)
@@ -82,6 +83,7 @@ def test_kl_bound_holds_and_the_context_map_is_learned(which):
         assert report.kl <= 0.5 * (1 + 1e-9)
         assert abs(report.weights.sum() - 1.0) < 1e-9
     assert alg.iteration == 30
+    assert repr(alg) == f"{type(alg).__name__}(dim=2, context_dim=2, iteration=30)"
     m = alg.mean([0.5, -0.5])
     assert abs(m[0] - 0.5) < 0.2 and abs(m[1] + 0.5) < 0.2
     g = alg.conditional([0.5, -0.5])

@@ -17,6 +17,7 @@ def tasks():
 
 def test_reaching_properties(tasks):
     t = tasks["reaching"]
+    assert isinstance(t, em.tasks.Task) and repr(t) == f"Reaching(dim={t.dim}, outcome_dim=2)"
     assert t.name == "reaching" and t.outcome_dim == 2
     assert t.initial_mean.shape == (t.dim,) and t.initial_std.shape == (t.dim,)
     assert (t.initial_std > 0).all()
