@@ -8,9 +8,9 @@
 //!
 //! Each family has a real base class that holds its Rust value behind a trait object and
 //! carries the methods the family shares, so that they are written once:
-//! `SearchAlgorithm` ([`algorithms`]), `ContextualSearchAlgorithm` ([`contextual`]) and
-//! `Task` ([`tasks`]). The subclasses add their constructor, their `tell` signature and
-//! their own accessors. [`convert`] holds the numpy, config and pickle glue.
+//! `SearchAlgorithm` (module `algorithms`), `ContextualSearchAlgorithm` (`contextual`) and
+//! `Task` (`tasks`). The subclasses add their constructor, their `tell` signature and
+//! their own accessors. `convert` holds the numpy, config and pickle glue.
 
 mod algorithms;
 mod bench;
