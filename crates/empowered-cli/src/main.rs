@@ -2,8 +2,11 @@
 //!
 //! - `empowered reproduce reaching` reproduces the thesis's section 5.1;
 //! - `empowered reproduce table-tennis` reproduces its section 5.2;
-//! - `empowered reproduce all` runs both and writes a self-contained `report.html`;
-//! - `empowered run experiment.toml` runs an experiment described in TOML;
+//! - `empowered reproduce contextual` runs contextual REPS against contextual Empowered
+//!   Skills;
+//! - `empowered reproduce all` runs all three and writes a self-contained `report.html`;
+//! - `empowered run experiment.toml` runs an experiment described in TOML (plain or
+//!   contextual task);
 //! - `empowered update batch.json` performs one offline update (JSON in, JSON out).
 
 use std::io::{IsTerminal, Read, Write};
@@ -12,10 +15,15 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
+use empowered_experiments::contextual_runner::ContextualSummary;
+use empowered_experiments::reproduce::claim::Tally;
 use empowered_experiments::reproduce::{self, ReproduceOptions};
-use empowered_experiments::{run_experiment, ExperimentConfig, RunOptions, SettingSummary};
-use empowered_tasks::table_tennis::{TableTennisConfig, TableTennisTask};
-use empowered_tasks::{ReachingConfig, ReachingTask};
+use empowered_experiments::{
+    run_contextual_experiment, run_experiment, ExperimentConfig, RunOptions, SettingSummary,
+};
+use empowered_tasks::contextual::{ContextualReaching, ContextualTableTennis};
+use empowered_tasks::table_tennis::TableTennisTask;
+use empowered_tasks::ReachingTask;
 
 #[derive(Parser)]
 #[command(
@@ -177,11 +185,12 @@ enum Which {
     /// Section 5.2: robot table tennis, landing-point and impact-speed experiments
     /// (Table 5.2, Figures 5.4–5.9).
     TableTennis(ReproduceArgs),
-    /// Every experiment of chapter 5, each in its own folder, and a self-contained
-    /// `report.html` (claims, tables, figures, settings) beside them.
+    /// Every experiment of chapter 5 and the contextual experiment, each in its own
+    /// folder, and a self-contained `report.html` (claims, tables, figures, settings)
+    /// beside them.
     All(ReproduceArgs),
     /// Contextual REPS vs contextual Empowered Skills on contextual reaching and table
-    /// tennis (docs/contextual.md); `--resume` and `--no-baselines` do not apply.
+    /// tennis (docs/contextual.md); `--no-baselines` does not apply (there are none).
     Contextual(ReproduceArgs),
 }
 
@@ -251,6 +260,25 @@ fn print_summary(summaries: &[SettingSummary]) {
                 s.outcome_entropy.mean, s.outcome_entropy.std
             ),
             format!("{:.1} ± {:.1}", s.mean_reward.mean, s.mean_reward.std),
+        );
+    }
+}
+
+fn print_contextual(summaries: &[ContextualSummary]) {
+    println!(
+        "{:<14} {:>22} {:>28} {:>12}",
+        "setting", "held-out reward", "per-context outcome entropy", "returned"
+    );
+    for s in summaries {
+        println!(
+            "{:<14} {:>22} {:>28} {:>12}",
+            s.label,
+            format!("{:.3} ± {:.3}", s.mean_reward.mean, s.mean_reward.std),
+            format!(
+                "{:.2} ± {:.2} (se)",
+                s.outcome_entropy.mean, s.outcome_entropy.se
+            ),
+            format!("{:.1} %", 100.0 * s.returned.mean),
         );
     }
 }
@@ -327,32 +355,41 @@ fn run() -> Result<()> {
                 progress: !quiet,
                 force,
             };
-            let summaries = match cfg.task.name.as_str() {
+            let options = |what: &str| format!("in [task.options] for the {what} task");
+            match cfg.task.name.as_str() {
                 "reaching" => {
-                    let tc: ReachingConfig = match &cfg.task.options {
-                        Some(t) => t
-                            .clone()
-                            .try_into()
-                            .context("in [task.options] for the reaching task")?,
-                        None => ReachingConfig::default(),
-                    };
-                    let task = ReachingTask::new(tc)?;
-                    run_experiment(&cfg, &task, &out, &opts)?.summaries
+                    let task =
+                        ReachingTask::new(cfg.task.options_as().context(options("reaching"))?)?;
+                    print_summary(&run_experiment(&cfg, &task, &out, &opts)?.summaries);
                 }
                 "table-tennis" => {
-                    let tc: TableTennisConfig = match &cfg.task.options {
-                        Some(t) => t
-                            .clone()
-                            .try_into()
-                            .context("in [task.options] for the table-tennis task")?,
-                        None => TableTennisConfig::default(),
-                    };
-                    let task = TableTennisTask::new(tc)?;
-                    run_experiment(&cfg, &task, &out, &opts)?.summaries
+                    let task = TableTennisTask::new(
+                        cfg.task.options_as().context(options("table-tennis"))?,
+                    )?;
+                    print_summary(&run_experiment(&cfg, &task, &out, &opts)?.summaries);
+                }
+                "contextual-reaching" => {
+                    let tc = cfg
+                        .task
+                        .options_as()
+                        .context(options("contextual-reaching"))?;
+                    let task = ContextualReaching::new(tc)?;
+                    print_contextual(
+                        &run_contextual_experiment(&cfg, &task, &out, &opts)?.summaries,
+                    );
+                }
+                "contextual-table-tennis" => {
+                    let tc = cfg
+                        .task
+                        .options_as()
+                        .context(options("contextual-table-tennis"))?;
+                    let task = ContextualTableTennis::new(tc)?;
+                    print_contextual(
+                        &run_contextual_experiment(&cfg, &task, &out, &opts)?.summaries,
+                    );
                 }
                 other => bail!("task {other:?} is not available in `run`"),
-            };
-            print_summary(&summaries);
+            }
             println!("results in {}", out.display());
         }
         Command::Reproduce { which } => match which {
@@ -378,23 +415,12 @@ fn run() -> Result<()> {
                 for s in &all.sections {
                     println!("{}", s.report.table);
                 }
-                let checks: Vec<_> = all
-                    .sections
-                    .iter()
-                    .flat_map(|s| &s.report.checks)
-                    .map(|c| reproduce::report::verdict(c))
-                    .collect();
-                let holds = checks
-                    .iter()
-                    .filter(|v| **v == reproduce::report::Verdict::Holds)
-                    .count();
-                let fails = checks
-                    .iter()
-                    .filter(|v| **v == reproduce::report::Verdict::Fails)
-                    .count();
+                let t = Tally::of(all.sections.iter().flat_map(|s| &s.report.claims));
                 println!(
-                    "{holds} of {} checked claims hold; report in {} ({:.1} s)",
-                    holds + fails,
+                    "{} of {} checked claims hold ({} not checked); report in {} ({:.1} s)",
+                    t.holds,
+                    t.holds + t.fails,
+                    t.unchecked,
                     all.html.display(),
                     all.wall.as_secs_f64()
                 );

@@ -282,12 +282,15 @@ fn config_errors_are_clear_and_leave_nothing_behind() {
         (
             "beta on reps",
             TINY.replace("algorithm = \"reps\"", "algorithm = \"reps\"\nbeta = 1.0"),
-            vec!["settings[0]", "`beta`", "empowered"],
+            vec![
+                "line",
+                "key `beta` is only valid with algorithm = \"empowered\"",
+            ],
         ),
         (
             "missing beta",
             TINY.replace("beta = 1e4", ""),
-            vec!["settings[1]", "needs `beta`"],
+            vec!["line", "missing field `beta`"],
         ),
         (
             "epsilon = 0",
@@ -399,6 +402,55 @@ fn the_table_tennis_example_runs() {
         let r = s["reward"].as_f64().unwrap();
         assert!(r <= 20.0 && r.is_finite(), "{r}");
     }
+}
+
+/// The contextual example runs through `empowered run` with the store of every run: its
+/// trials, their metrics (solver status in snake_case) and the held-out evaluation;
+/// `--resume` reuses every trial; a contextual algorithm on a plain task is refused.
+#[test]
+fn the_contextual_example_runs_and_resumes() {
+    let path = repo_root().join("examples/contextual-reaching-small.toml");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("results");
+    let o = run(&path, &out, &[]);
+    assert_ok(&o);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("cES β=1000"));
+    let summary: Value = serde_json::from_slice(&read(&out.join("summary.json"))).unwrap();
+    let labels: Vec<&str> = summary["summaries"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["label"].as_str().unwrap())
+        .collect();
+    assert_eq!(labels, ["cREPS", "cES β=1000"]);
+    let log = String::from_utf8(read(&out.join("trials/ces_beta_1000/trial-1.jsonl"))).unwrap();
+    assert_eq!(log.lines().count(), 3);
+    for line in log.lines() {
+        let r: Value = serde_json::from_str(line).unwrap();
+        let status = r["solver_status"].as_str().unwrap();
+        assert!(
+            status.parse::<empowered::SolverStatus>().is_ok(),
+            "{status}"
+        );
+        assert!(r["effective_sample_size"].as_f64().is_some());
+    }
+    let again = run(&path, &out, &["--resume"]);
+    assert_ok(&again);
+    let text = read_to_string_lossy(&path)
+        .replace("name = \"contextual-reaching\"", "name = \"reaching\"");
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, text).unwrap();
+    let o = run(&bad, &dir.path().join("bad"), &[]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("algorithm = \"contextual-reps\" cannot run on task \"reaching\""),
+        "{}",
+        stderr(&o)
+    );
+}
+
+fn read_to_string_lossy(p: &Path) -> String {
+    String::from_utf8_lossy(&read(p)).into_owned()
 }
 
 /// Pinned centres of the wrong dimension (reaching outcomes are 2-D).

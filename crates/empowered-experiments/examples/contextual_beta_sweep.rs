@@ -1,36 +1,31 @@
 //! A diagnostic β sweep of the contextual experiment on one task (not the reproduction's
 //! settings): `cargo run --release -p empowered-experiments --example contextual_beta_sweep --
-//! table_tennis TRIALS ITERATIONS BETA...`. Prints the table rows.
+//! table_tennis TRIALS ITERATIONS BETA...`. Results go to
+//! `results/contextual-beta-sweep/<task>` (replaced on every run); prints the rows.
 
-use empowered_experiments::reproduce::contextual::{run_task, table_tennis_config, Setting};
-use empowered_tasks::contextual::{
-    ContextualReaching, ContextualReachingConfig, ContextualTableTennis,
-};
+use empowered_experiments::reproduce::contextual::{experiment_configs, settings};
+use empowered_experiments::reproduce::driver::Experiment;
+use empowered_experiments::reproduce::ReproduceOptions;
+use empowered_experiments::{ContextualResults, RunOptions};
 
-fn main() {
+fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
-    let which = args
-        .get(1)
-        .cloned()
-        .unwrap_or_else(|| "table_tennis".into());
-    let trials: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(2);
-    let iterations: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(100);
-    let settings: Vec<Setting> = std::iter::once(Setting::Reps)
-        .chain(
-            args.iter()
-                .skip(4)
-                .filter_map(|s| s.parse().ok())
-                .map(|beta| Setting::Empowered { beta }),
-        )
-        .collect();
-    let results = if which == "reaching" {
-        let task = ContextualReaching::new(ContextualReachingConfig::default()).unwrap();
-        run_task(&task, &settings, trials, iterations, 2017).unwrap()
-    } else {
-        let task = ContextualTableTennis::new(table_tennis_config()).unwrap();
-        run_task(&task, &settings, trials, iterations, 2017).unwrap()
+    let which = args.get(1).map_or("table_tennis", String::as_str);
+    let opts = ReproduceOptions {
+        trials: Some(args.get(2).and_then(|s| s.parse().ok()).unwrap_or(2)),
+        iterations: Some(args.get(3).and_then(|s| s.parse().ok()).unwrap_or(100)),
+        ..ReproduceOptions::new("results/contextual-beta-sweep")
     };
-    for r in &results.rows {
+    let betas: Vec<f64> = args.iter().skip(4).filter_map(|s| s.parse().ok()).collect();
+    let [reaching, tt] = experiment_configs(&opts);
+    let mut config = if which == "reaching" { reaching } else { tt };
+    config.settings = settings(&betas);
+    let run = RunOptions {
+        force: true,
+        ..RunOptions::default()
+    };
+    let results = ContextualResults::run(&config, &opts.out.join(&config.name), &run)?;
+    for r in &results.summaries {
         println!(
             "{:<14} reward {:.3} ± {:.3}  entropy {:.2} ± {:.2}  returned {:.1} %  kept {:.1} %",
             r.label,
@@ -42,4 +37,5 @@ fn main() {
             100.0 * r.kept_improvement
         );
     }
+    Ok(())
 }

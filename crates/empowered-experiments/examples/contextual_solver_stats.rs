@@ -8,7 +8,8 @@ use empowered::contextual::{
     ContextualSearchAlgorithm, LinearGaussianPolicy,
 };
 use empowered::{BoxRegion, Gaussian};
-use empowered_experiments::reproduce::contextual::{draw_contexts, table_tennis_config, tags};
+use empowered_experiments::contextual_runner::{draw_contexts, tags};
+use empowered_experiments::reproduce::contextual::table_tennis_config;
 use empowered_tasks::contextual::{
     ContextualReaching, ContextualReachingConfig, ContextualTableTennis, ContextualTask,
 };

@@ -4,12 +4,10 @@
 
 use empowered::budget::{format_bytes, update_cost, Cost};
 use empowered::error::short;
-use empowered::{
-    BoxRegion, Budget, CmaEsConfig, CovarianceFloor, EmpoweredConfig, FeatureConfig, Matching,
-    MoreConfig, OutcomeSpace, QuadratureConfig,
-};
+use empowered::{BoxRegion, Budget, OutcomeSpace};
 use serde::{Deserialize, Serialize};
 
+use crate::spec::{AlgorithmConfig, AlgorithmSpec, Defaults, EmpoweredSpec};
 use crate::ExperimentError;
 
 /// A whole experiment: one task, several algorithm settings, trials × iterations.
@@ -81,104 +79,135 @@ pub struct TaskSpec {
     pub options: Option<toml::Table>,
 }
 
-/// The algorithm of a setting.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum AlgorithmKind {
-    /// Episodic REPS.
-    Reps,
-    /// Empowered Skills.
-    Empowered,
-    /// MORE.
-    More,
-    /// CMA-ES.
-    Cmaes,
+impl TaskSpec {
+    /// A task with its default configuration.
+    pub fn named(name: &str) -> Self {
+        TaskSpec {
+            name: name.into(),
+            options: None,
+        }
+    }
+
+    /// The task's own configuration type (`ReachingConfig`, …): its defaults with
+    /// `options` applied; an unknown or ill-typed option is an error that names it.
+    pub fn options_as<C: serde::de::DeserializeOwned + Default>(
+        &self,
+    ) -> Result<C, ExperimentError> {
+        match &self.options {
+            Some(t) => t.clone().try_into().map_err(|e| {
+                ExperimentError::Config(format!("[task.options] for the {} task: {e}", self.name))
+            }),
+            None => Ok(C::default()),
+        }
+    }
 }
 
-/// One algorithm setting (a row of the thesis's tables).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// One algorithm setting (a row of the thesis's tables): a display label and the
+/// algorithm with its options. In TOML a `[[settings]]` table holds `label` beside the
+/// keys of [`AlgorithmSpec`]; a key of another algorithm is refused with its name.
+///
+/// ```
+/// use empowered_experiments::SettingSpec;
+/// let s: SettingSpec = toml::from_str("algorithm = \"more\"\ngamma = 0.9").unwrap();
+/// assert_eq!(s.label(), "MORE");
+/// let e = toml::from_str::<SettingSpec>("algorithm = \"reps\"\nbeta = 1.0").unwrap_err();
+/// assert!(e.to_string().contains("key `beta` is only valid with algorithm = \"empowered\""), "{e}");
+/// ```
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SettingSpec {
-    /// The algorithm.
-    pub algorithm: AlgorithmKind,
-    /// Display label; defaults to `REPS`, `β=…`, `MORE`, `CMA-ES`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// Display label; defaults to [`AlgorithmSpec::default_label`].
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub label: Option<String>,
-    /// KL bound ε (REPS, Empowered Skills, MORE); defaults to the experiment's.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub epsilon: Option<f64>,
-    /// Outcome-entropy weight β (Empowered Skills only).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub beta: Option<f64>,
-    /// RBF features (Empowered Skills only).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub features: Option<FeatureConfig>,
-    /// Quadrature (Empowered Skills only).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub quadrature: Option<QuadratureConfig>,
-    /// Matching mode (Empowered Skills only).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub matching: Option<Matching>,
-    /// MORE: entropy-target decay γ ∈ (0, 1].
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub gamma: Option<f64>,
-    /// MORE: entropy floor h₀.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub h0: Option<f64>,
-    /// MORE: surrogate pool size.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub pool_size: Option<usize>,
-    /// CMA-ES: initial step size in units of the task's initial standard deviations.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub sigma0: Option<f64>,
-    /// Empowered Skills: the bound on |ν| = |μ|/β of the dual (default 1000).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub nu_bound: Option<f64>,
-    /// REPS and Empowered Skills: the covariance floor of the weighted fit
-    /// (default: κ = 1e-14 of the initial covariance; see `empowered::CovarianceFloor`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub covariance_floor: Option<CovarianceFloor>,
+    /// The algorithm and its options.
+    #[serde(flatten)]
+    pub algorithm: AlgorithmSpec,
+}
+
+/// The keys each algorithm takes, for the error on a key of another algorithm.
+const KEYS: [(&str, &[&str]); 6] = [
+    ("reps", &["epsilon", "covariance_floor"]),
+    (
+        "empowered",
+        &[
+            "epsilon",
+            "beta",
+            "features",
+            "quadrature",
+            "matching",
+            "nu_bound",
+            "covariance_floor",
+        ],
+    ),
+    ("more", &["epsilon", "gamma", "h0", "pool_size"]),
+    ("cmaes", &["sigma0"]),
+    ("contextual-reps", &["epsilon"]),
+    (
+        "contextual-empowered",
+        &["epsilon", "beta", "quadrature", "nu_bound"],
+    ),
+];
+
+impl<'de> Deserialize<'de> for SettingSpec {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error as _;
+        let mut table = toml::Table::deserialize(d)?;
+        let label = match table.remove("label") {
+            None => None,
+            Some(toml::Value::String(s)) => Some(s),
+            Some(v) => {
+                return Err(D::Error::custom(format!(
+                    "`label` must be a string, not {}",
+                    v.type_str()
+                )))
+            }
+        };
+        // A key that belongs to another algorithm gets a more useful message than
+        // serde's "unknown field".
+        if let Some(name) = table.get("algorithm").and_then(|v| v.as_str()) {
+            if let Some((_, own)) = KEYS.iter().find(|(n, _)| *n == name) {
+                for key in table.keys().filter(|k| *k != "algorithm") {
+                    if own.contains(&key.as_str()) {
+                        continue;
+                    }
+                    let users: Vec<String> = KEYS
+                        .iter()
+                        .filter(|(_, keys)| keys.contains(&key.as_str()))
+                        .map(|(n, _)| format!("algorithm = \"{n}\""))
+                        .collect();
+                    if !users.is_empty() {
+                        return Err(D::Error::custom(format!(
+                            "key `{key}` is only valid with {}",
+                            users.join(" or ")
+                        )));
+                    }
+                }
+            }
+        }
+        let algorithm = AlgorithmSpec::deserialize(toml::Value::Table(table))
+            .map_err(|e| D::Error::custom(e.message()))?;
+        Ok(SettingSpec { label, algorithm })
+    }
 }
 
 impl SettingSpec {
-    /// A setting of `algorithm` with all options at their defaults.
-    pub fn new(algorithm: AlgorithmKind) -> Self {
+    /// A setting with the default label.
+    pub fn new(algorithm: AlgorithmSpec) -> Self {
         SettingSpec {
-            algorithm,
             label: None,
-            epsilon: None,
-            beta: None,
-            features: None,
-            quadrature: None,
-            matching: None,
-            gamma: None,
-            h0: None,
-            pool_size: None,
-            sigma0: None,
-            covariance_floor: None,
-            nu_bound: None,
+            algorithm,
         }
     }
 
     /// An Empowered Skills setting with outcome weight `beta`.
     pub fn empowered(beta: f64) -> Self {
-        SettingSpec {
-            beta: Some(beta),
-            ..SettingSpec::new(AlgorithmKind::Empowered)
-        }
+        SettingSpec::new(AlgorithmSpec::Empowered(EmpoweredSpec::new(beta)))
     }
 
     /// The display label.
     pub fn label(&self) -> String {
-        if let Some(l) = &self.label {
-            return l.clone();
-        }
-        match self.algorithm {
-            AlgorithmKind::Reps => "REPS".into(),
-            AlgorithmKind::Empowered => format!("β={}", self.beta.unwrap_or(0.0)),
-            AlgorithmKind::More => "MORE".into(),
-            AlgorithmKind::Cmaes => "CMA-ES".into(),
-        }
+        self.label
+            .clone()
+            .unwrap_or_else(|| self.algorithm.default_label())
     }
 
     /// A file-system-safe version of the label.
@@ -194,122 +223,31 @@ impl SettingSpec {
             })
             .collect()
     }
-
-    /// The Empowered Skills configuration this setting describes.
-    pub fn empowered_config(&self, experiment: &ExperimentConfig, seed: u64) -> EmpoweredConfig {
-        EmpoweredConfig {
-            epsilon: self.epsilon.unwrap_or(experiment.epsilon),
-            beta: self.beta.unwrap_or(0.0),
-            population_size: experiment.samples,
-            seed,
-            features: self.features.clone().unwrap_or_default(),
-            quadrature: self.quadrature.unwrap_or_default(),
-            matching: self.matching.unwrap_or_default(),
-            covariance_floor: self.covariance_floor.unwrap_or_default(),
-            nu_bound: self.nu_bound.unwrap_or(EmpoweredConfig::default().nu_bound),
-            budget: experiment.budget,
-            ..EmpoweredConfig::default()
-        }
-    }
-
-    /// Checks the hyper-parameters that do not depend on the task (the algorithm's own
-    /// `validate`), so that a bad value is reported before a results folder is made.
-    fn validate_algorithm(&self, experiment: &ExperimentConfig) -> Result<(), empowered::Error> {
-        match self.algorithm {
-            AlgorithmKind::Reps => self.covariance_floor.unwrap_or_default().validate(),
-            AlgorithmKind::Empowered => self.empowered_config(experiment, 0).validate(),
-            AlgorithmKind::More => {
-                let mut cfg = MoreConfig {
-                    epsilon: self.epsilon.unwrap_or(experiment.epsilon),
-                    population_size: Some(experiment.samples),
-                    ..MoreConfig::default()
-                };
-                if let Some(g) = self.gamma {
-                    cfg.gamma = g;
-                }
-                if let Some(h) = self.h0 {
-                    cfg.h0 = h;
-                }
-                if self.pool_size.is_some() {
-                    cfg.pool_size = self.pool_size;
-                }
-                cfg.validate()
-            }
-            AlgorithmKind::Cmaes => CmaEsConfig {
-                sigma0: self.sigma0.unwrap_or(1.0),
-                population_size: Some(experiment.samples),
-                seed: 0,
-                ..CmaEsConfig::default()
-            }
-            .validate(),
-        }
-    }
-
-    fn validate(&self, index: usize) -> Result<(), ExperimentError> {
-        let only = |key: &str, present: bool, alg: &str| -> Result<(), ExperimentError> {
-            if present {
-                return Err(ExperimentError::Config(format!(
-                    "settings[{index}]: key `{key}` is only valid with algorithm = \"{alg}\""
-                )));
-            }
-            Ok(())
-        };
-        let emp = self.algorithm == AlgorithmKind::Empowered;
-        let more = self.algorithm == AlgorithmKind::More;
-        let cma = self.algorithm == AlgorithmKind::Cmaes;
-        only("beta", !emp && self.beta.is_some(), "empowered")?;
-        only("features", !emp && self.features.is_some(), "empowered")?;
-        only("quadrature", !emp && self.quadrature.is_some(), "empowered")?;
-        only("matching", !emp && self.matching.is_some(), "empowered")?;
-        only("nu_bound", !emp && self.nu_bound.is_some(), "empowered")?;
-        only("gamma", !more && self.gamma.is_some(), "more")?;
-        only("h0", !more && self.h0.is_some(), "more")?;
-        only("pool_size", !more && self.pool_size.is_some(), "more")?;
-        only("sigma0", !cma && self.sigma0.is_some(), "cmaes")?;
-        only(
-            "covariance_floor",
-            (more || cma) && self.covariance_floor.is_some(),
-            "reps or empowered",
-        )?;
-        only(
-            "epsilon",
-            cma && self.epsilon.is_some(),
-            "reps, empowered or more",
-        )?;
-        if emp && self.beta.is_none() {
-            return Err(ExperimentError::Config(format!(
-                "settings[{index}]: algorithm = \"empowered\" needs `beta`"
-            )));
-        }
-        if let Some(e) = self.epsilon {
-            if !(e.is_finite() && e > 0.0) {
-                return Err(ExperimentError::Config(format!(
-                    "settings[{index}].epsilon = {e}: must be > 0"
-                )));
-            }
-        }
-        if let Some(b) = self.beta {
-            if !(b.is_finite() && b >= 0.0) {
-                return Err(ExperimentError::Config(format!(
-                    "settings[{index}].beta = {b}: must be ≥ 0"
-                )));
-            }
-        }
-        if let Some(s) = self.sigma0 {
-            if !(s.is_finite() && s > 0.0) {
-                return Err(ExperimentError::Config(format!(
-                    "settings[{index}].sigma0 = {s}: must be > 0"
-                )));
-            }
-        }
-        Ok(())
-    }
 }
 
-/// The task names this build knows.
-pub const TASKS: [&str; 2] = ["reaching", "table-tennis"];
+/// The task names this build knows: two plain tasks, then two contextual ones.
+pub const TASKS: [&str; 4] = [
+    "reaching",
+    "table-tennis",
+    "contextual-reaching",
+    "contextual-table-tennis",
+];
+
+/// Whether a task name (one of [`TASKS`]) is a contextual task.
+pub fn is_contextual_task(name: &str) -> bool {
+    name.starts_with("contextual-")
+}
 
 impl ExperimentConfig {
+    /// What every setting takes from the experiment.
+    pub fn defaults(&self) -> Defaults {
+        Defaults {
+            epsilon: self.epsilon,
+            samples: self.samples,
+            budget: self.budget,
+        }
+    }
+
     /// Parses a TOML document; errors name the offending key and line.
     pub fn from_toml(text: &str) -> Result<Self, ExperimentError> {
         toml::from_str(text).map_err(|e| ExperimentError::Config(e.to_string()))
@@ -374,9 +312,22 @@ impl ExperimentConfig {
             return bad("settings is empty: add at least one [[settings]] table".into());
         }
         let mut slugs = std::collections::HashSet::new();
+        let contextual = is_contextual_task(&self.task.name);
         for (i, s) in self.settings.iter().enumerate() {
-            s.validate(i)?;
-            s.validate_algorithm(self)
+            if s.algorithm.is_contextual() != contextual {
+                return bad(format!(
+                    "settings[{i}]: algorithm = \"{}\" cannot run on task {:?} ({})",
+                    s.algorithm.name(),
+                    self.task.name,
+                    if contextual {
+                        "a contextual task takes \"contextual-reps\" or \"contextual-empowered\""
+                    } else {
+                        "the contextual algorithms need a contextual task"
+                    }
+                ));
+            }
+            s.algorithm
+                .validate(&self.defaults())
                 .map_err(|e| ExperimentError::Config(format!("settings[{i}]: {e}")))?;
             if !slugs.insert(s.slug()) {
                 return bad(format!(
@@ -417,14 +368,13 @@ impl ExperimentConfig {
         let batch = Cost::words(3.0 * self.samples as f64 * (d + o + 2.0) + 6.0 * d * d);
         let mut working = Cost::default();
         for (i, s) in self.settings.iter().enumerate() {
-            let w = match s.algorithm {
-                AlgorithmKind::More => {
-                    let pool = s.pool_size.unwrap_or(0).max(self.samples) as f64;
+            let w = match s.algorithm.config(&self.defaults(), 0) {
+                AlgorithmConfig::More(c) => {
+                    let pool = c.pool_size.unwrap_or(0).max(self.samples) as f64;
                     let p = (d + 1.0) * (d + 2.0) / 2.0;
                     Cost::words(pool * (d + 2.0) + 2.0 * pool * p.min(pool.max(1.0)) + 3.0 * p * p)
                 }
-                AlgorithmKind::Empowered => {
-                    let cfg = s.empowered_config(self, 0);
+                AlgorithmConfig::Empowered(cfg) => {
                     let space = match region {
                         Some(r) => OutcomeSpace::Continuous(r.clone()),
                         None => continue,
@@ -461,7 +411,10 @@ impl ExperimentConfig {
                 self.final_samples,
                 self.settings
                     .iter()
-                    .filter_map(|s| s.pool_size)
+                    .filter_map(|s| match &s.algorithm {
+                        AlgorithmSpec::More(m) => m.pool_size,
+                        _ => None,
+                    })
                     .max()
                     .map(|p| format!(", pool_size = {p}"))
                     .unwrap_or_default(),

@@ -4,6 +4,7 @@
 use std::path::Path;
 use std::sync::Mutex;
 
+use empowered::SolverStatus;
 use empowered_tasks::Task;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
@@ -12,7 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::ExperimentConfig;
 use crate::runner::{run_trial, IterationRecord, Observer, TrialResult};
-use crate::store::{OpenMode, Store};
+use crate::store::{OpenMode, Store, StoredTrial};
 use crate::ExperimentError;
 
 /// How to run.
@@ -74,9 +75,9 @@ pub struct SettingSummary {
     /// Failed rollouts of the final policies, by reason, summed over trials.
     pub final_failures: std::collections::BTreeMap<String, usize>,
     /// How the updates' dual solves ended, summed over iterations and trials
-    /// (`"Converged"`, `"BoundHit"`, `"Fallback"`, ...).
+    /// (`"converged"`, `"bound_hit"`, `"fallback"`, ...).
     #[serde(default)]
-    pub solver_statuses: std::collections::BTreeMap<String, usize>,
+    pub solver_statuses: std::collections::BTreeMap<SolverStatus, usize>,
     /// Fraction of updates in which the covariance floor acted.
     #[serde(default)]
     pub floor_fraction: f64,
@@ -93,31 +94,45 @@ impl SettingSummary {
     /// not stopped at the iteration limit); NaN without updates.
     pub fn converged_fraction(&self) -> f64 {
         let total: usize = self.solver_statuses.values().sum();
-        let ok = self.solver_statuses.get("Converged").copied().unwrap_or(0);
+        let ok: usize = self
+            .solver_statuses
+            .iter()
+            .filter(|(k, _)| k.is_converged())
+            .map(|(_, n)| n)
+            .sum();
         ok as f64 / total as f64
     }
 
-    /// The solver statuses as `Converged 96 %, BoundHit 4 %` (largest first).
+    /// The solver statuses as `converged 96 %, bound_hit 4 %` (largest first).
     pub fn solver_status_line(&self) -> String {
-        let total: usize = self.solver_statuses.values().sum();
-        if total == 0 {
-            return "–".into();
-        }
-        let mut v: Vec<(&String, &usize)> = self.solver_statuses.iter().collect();
-        v.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
-        let line = v
-            .iter()
-            .map(|(k, n)| format!("{k} {:.0} %", 100.0 * **n as f64 / total as f64))
-            .collect::<Vec<_>>()
-            .join(", ");
-        if self.refined_fraction > 0.0 {
-            format!(
-                "{line} ({:.1} % after re-solving on a grid refined around the outcomes)",
-                100.0 * self.refined_fraction
-            )
-        } else {
-            line
-        }
+        status_line(&self.solver_statuses, self.refined_fraction)
+    }
+}
+
+/// Solver statuses as `converged 96 %, bound_hit 4 %` (largest first), with the share
+/// of refined re-solves when there were any.
+pub fn status_line(
+    statuses: &std::collections::BTreeMap<SolverStatus, usize>,
+    refined_fraction: f64,
+) -> String {
+    let total: usize = statuses.values().sum();
+    if total == 0 {
+        return "–".into();
+    }
+    let mut v: Vec<(&SolverStatus, &usize)> = statuses.iter().collect();
+    v.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
+    let line = v
+        .iter()
+        .map(|(k, n)| format!("{k} {:.0} %", 100.0 * **n as f64 / total as f64))
+        .collect::<Vec<_>>()
+        .join(", ");
+    if refined_fraction > 0.0 {
+        format!(
+            "{line} ({:.1} % after re-solving on a grid refined around the outcomes)",
+            100.0 * refined_fraction
+        )
+    } else {
+        line
     }
 }
 
@@ -166,8 +181,8 @@ fn summarize<Tr>(label: &str, trials: &[TrialResult<Tr>]) -> SettingSummary {
     let (mut updates, mut floored, mut directions, mut refined) = (0usize, 0usize, 0usize, 0usize);
     for t in trials {
         for r in &t.records {
-            if let Some(st) = &r.solver_status {
-                *solver_statuses.entry(st.clone()).or_insert(0) += 1;
+            if let Some(st) = r.solver_status {
+                *solver_statuses.entry(st).or_insert(0) += 1;
                 updates += 1;
                 floored += usize::from(r.covariance_floor_applied);
                 directions += r.covariance_floor_directions;
@@ -228,41 +243,20 @@ impl Observer for Progress {
     }
 }
 
-/// Runs (or resumes) an experiment on `task`, storing each trial in `out` as it finishes.
-pub fn run_experiment<T>(
+/// The one driver of every experiment: opens the results folder (fresh, `--resume` or
+/// `--force`), loads the finished trials, runs the missing (setting, trial) jobs in
+/// parallel with `run`, stores each as soon as it finishes and shows progress. Returns
+/// `trials[s][t]`, how many were resumed, and the store.
+pub(crate) fn drive<R, F>(
     config: &ExperimentConfig,
-    task: &T,
     out: &Path,
     options: &RunOptions,
-) -> Result<ExperimentResults<T::Trace>, ExperimentError>
+    run: F,
+) -> Result<(Vec<Vec<R>>, usize, Store), ExperimentError>
 where
-    T: Task,
-    T::Trace: DeserializeOwned + Sync,
+    R: StoredTrial + Send + Sync,
+    F: Fn(usize, usize, &dyn Observer) -> Result<R, ExperimentError> + Sync,
 {
-    config.validate()?;
-    // Everything that depends on the task is checked before the results folder exists:
-    // first the memory and work estimate, then the algorithms (which allocate).
-    let region = task.outcome_region();
-    let region = empowered::BoxRegion::new(region.lower, region.upper)?;
-    config.check_budget(
-        task.parameter_dim(),
-        Some(&region),
-        rayon::current_num_threads(),
-    )?;
-    for (i, setting) in config.settings.iter().enumerate() {
-        crate::runner::build_algorithm(setting, config, task, config.seed).map_err(|e| {
-            ExperimentError::Config(format!("settings[{i}] ({}): {e}", setting.label()))
-        })?;
-        if let Some(centers) = setting.features.as_ref().and_then(|f| f.centers.as_ref()) {
-            let d = task.outcome_dim();
-            if let Some(j) = centers.iter().position(|c| c.len() != d) {
-                return Err(ExperimentError::Config(format!(
-                    "settings[{i}].features.centers[{j}] has length {}, expected {d} (the task's outcome dimension)",
-                    centers[j].len()
-                )));
-            }
-        }
-    }
     let mode = match (options.resume, options.force) {
         (true, true) => {
             return Err(ExperimentError::Config(
@@ -277,11 +271,11 @@ where
     let jobs: Vec<(usize, usize)> = (0..config.settings.len())
         .flat_map(|s| (0..config.trials).map(move |t| (s, t)))
         .collect();
-    let mut done: Vec<Option<TrialResult<T::Trace>>> = jobs
+    let mut done: Vec<Option<R>> = jobs
         .iter()
         .map(|&(s, t)| {
             if options.resume {
-                store.load_trial(&config.settings[s].slug(), t)
+                store.load(&config.settings[s].slug(), t)
             } else {
                 Ok(None)
             }
@@ -313,7 +307,7 @@ where
         }),
     };
     let first_error: Mutex<Option<ExperimentError>> = Mutex::new(None);
-    let fresh: Vec<(usize, TrialResult<T::Trace>)> = jobs
+    let fresh: Vec<(usize, R)> = jobs
         .par_iter()
         .enumerate()
         .filter(|(j, _)| done[*j].is_none())
@@ -321,7 +315,7 @@ where
             if first_error.lock().map(|e| e.is_some()).unwrap_or(true) {
                 return None;
             }
-            let r = run_trial(task, config, s, t, &progress)
+            let r = run(s, t, &progress)
                 .and_then(|r| store.save_trial(&config.settings[s].slug(), &r).map(|_| r));
             match r {
                 Ok(r) => {
@@ -346,12 +340,58 @@ where
     for (j, r) in fresh {
         done[j] = Some(r);
     }
-    let mut trials: Vec<Vec<TrialResult<T::Trace>>> =
-        (0..config.settings.len()).map(|_| Vec::new()).collect();
+    let mut trials: Vec<Vec<R>> = (0..config.settings.len()).map(|_| Vec::new()).collect();
     for (j, r) in done.into_iter().enumerate() {
         let r = r.ok_or_else(|| ExperimentError::Io("a trial produced no result".into()))?;
         trials[jobs[j].0].push(r);
     }
+    Ok((trials, resumed, store))
+}
+
+/// Runs (or resumes) an experiment on `task`, storing each trial in `out` as it finishes.
+pub fn run_experiment<T>(
+    config: &ExperimentConfig,
+    task: &T,
+    out: &Path,
+    options: &RunOptions,
+) -> Result<ExperimentResults<T::Trace>, ExperimentError>
+where
+    T: Task,
+    T::Trace: DeserializeOwned + Sync,
+{
+    config.validate()?;
+    // Everything that depends on the task is checked before the results folder exists:
+    // first the memory and work estimate, then the algorithms (which allocate).
+    let region = task.outcome_region();
+    let region = empowered::BoxRegion::new(region.lower, region.upper)?;
+    config.check_budget(
+        task.parameter_dim(),
+        Some(&region),
+        rayon::current_num_threads(),
+    )?;
+    for (i, setting) in config.settings.iter().enumerate() {
+        crate::runner::build_algorithm(setting, config, task, config.seed).map_err(|e| {
+            ExperimentError::Config(format!("settings[{i}] ({}): {e}", setting.label()))
+        })?;
+        let centers = match &setting.algorithm {
+            crate::spec::AlgorithmSpec::Empowered(e) => {
+                e.features.as_ref().and_then(|f| f.centers.as_ref())
+            }
+            _ => None,
+        };
+        if let Some(centers) = centers {
+            let d = task.outcome_dim();
+            if let Some(j) = centers.iter().position(|c| c.len() != d) {
+                return Err(ExperimentError::Config(format!(
+                    "settings[{i}].features.centers[{j}] has length {}, expected {d} (the task's outcome dimension)",
+                    centers[j].len()
+                )));
+            }
+        }
+    }
+    let (trials, resumed, store) = drive(config, out, options, |s, t, observer| {
+        run_trial(task, config, s, t, observer)
+    })?;
     let summaries: Vec<SettingSummary> = config
         .settings
         .iter()

@@ -4,17 +4,22 @@
 //! reproduces the thesis's chapter 5 ([`reproduce`]).
 
 pub mod config;
+pub mod contextual_runner;
 pub mod experiment;
+mod nan_as_null;
 pub mod offline;
 pub mod offline_contextual;
 pub mod runner;
+pub mod spec;
 pub mod store;
 
-pub use config::{AlgorithmKind, ExperimentConfig, SettingSpec, TaskSpec};
+pub use config::{ExperimentConfig, SettingSpec, TaskSpec};
+pub use contextual_runner::{run_contextual_experiment, ContextualResults, ContextualTrial};
 pub use experiment::{run_experiment, ExperimentResults, RunOptions, SettingSummary, Stat};
 pub use runner::{
     build_algorithm, run_trial, FinalSample, IterationRecord, Observer, Silent, TrialResult,
 };
+pub use spec::AlgorithmSpec;
 
 /// Errors of the experiment layer.
 #[derive(Debug, thiserror::Error)]

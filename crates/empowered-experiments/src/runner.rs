@@ -11,15 +11,13 @@ use std::time::Instant;
 
 use empowered::metrics::{gaussian_fit_entropy, knn_entropy};
 use empowered::rng::{derive_seed, domain};
-use empowered::{
-    Batch, BoxRegion, CmaEs, CmaEsConfig, EmpoweredSkills, Error as AlgError, Gaussian, More,
-    MoreConfig, OutcomeSpace, Reps, RepsConfig, SearchAlgorithm, UpdateReport,
-};
+use empowered::{Batch, BoxRegion, Gaussian, SearchAlgorithm, SolverStatus};
 use empowered_tasks::Task;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::config::{AlgorithmKind, ExperimentConfig, SettingSpec};
+use crate::config::{ExperimentConfig, SettingSpec};
+use crate::spec::{Algorithm, Start};
 use crate::ExperimentError;
 
 /// Metrics of one iteration: the batch drawn from the current policy and the update.
@@ -28,15 +26,21 @@ pub struct IterationRecord {
     /// Iteration index; the record with `iteration == iterations` evaluates the final
     /// policy and has no update.
     pub iteration: usize,
-    /// Entropy ½·ln det(2πe·Σ) of the policy that drew the batch.
+    /// Entropy ½·ln det(2πe·Σ) of the policy that drew the batch (for a contextual
+    /// policy: of its conditional, the same for every context).
+    #[serde(with = "crate::nan_as_null")]
     pub policy_entropy: f64,
     /// Entropy of a Gaussian fitted to the batch's outcomes.
+    #[serde(with = "crate::nan_as_null")]
     pub outcome_entropy: f64,
     /// Kozachenko–Leonenko (k = 3) entropy estimate of the batch's outcomes.
+    #[serde(with = "crate::nan_as_null")]
     pub outcome_entropy_knn: f64,
     /// Mean reward of the batch.
+    #[serde(with = "crate::nan_as_null")]
     pub mean_reward: f64,
     /// Best reward of the batch.
+    #[serde(with = "crate::nan_as_null")]
     pub max_reward: f64,
     /// Achieved KL of the update (see `UpdateReport::kl`).
     pub kl: Option<f64>,
@@ -44,8 +48,8 @@ pub struct IterationRecord {
     pub eta: Option<f64>,
     /// Feature-matching residual of the update.
     pub feature_residual: Option<f64>,
-    /// Solver status of the update.
-    pub solver_status: Option<String>,
+    /// How the update's dual solve ended (`None` for the final evaluation).
+    pub solver_status: Option<SolverStatus>,
     /// Solver iterations of the update.
     #[serde(default)]
     pub solver_iterations: usize,
@@ -62,6 +66,60 @@ pub struct IterationRecord {
     pub quadrature_refined: bool,
     /// Failed rollouts of the batch, by reason.
     pub failures: BTreeMap<String, usize>,
+    /// Effective sample size of the update's weights (contextual updates only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub effective_sample_size: Option<f64>,
+    /// KL(new ‖ old) of the fitted policy, E_c KL for a contextual policy (contextual
+    /// updates only; the bound ε is on the weights).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub policy_kl: Option<f64>,
+}
+
+impl IterationRecord {
+    /// A record of a batch's metrics, before its update.
+    pub fn of_batch(
+        iteration: usize,
+        policy_entropy: f64,
+        rewards: &[f64],
+        outcomes: &[Vec<f64>],
+        failures: BTreeMap<String, usize>,
+    ) -> IterationRecord {
+        let n = rewards.len() as f64;
+        IterationRecord {
+            iteration,
+            policy_entropy,
+            outcome_entropy: gaussian_fit_entropy(outcomes),
+            outcome_entropy_knn: knn_entropy(outcomes, 3),
+            mean_reward: rewards.iter().sum::<f64>() / n,
+            max_reward: rewards.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+            kl: None,
+            eta: None,
+            feature_residual: None,
+            solver_status: None,
+            solver_iterations: 0,
+            clamped_outcomes: 0,
+            covariance_floor_applied: false,
+            covariance_floor_directions: 0,
+            quadrature_refined: false,
+            failures,
+            effective_sample_size: None,
+            policy_kl: None,
+        }
+    }
+
+    /// Takes the update's report into the record.
+    pub fn with_update(mut self, report: &empowered::UpdateReport) -> IterationRecord {
+        self.kl = Some(report.kl);
+        self.eta = report.eta;
+        self.feature_residual = report.feature_residual;
+        self.solver_status = Some(report.solver_status);
+        self.clamped_outcomes = report.clamped_outcomes;
+        self.solver_iterations = report.solver_iterations;
+        self.covariance_floor_applied = report.covariance_floor_applied;
+        self.covariance_floor_directions = report.covariance_floor_directions;
+        self.quadrature_refined = report.quadrature_refined;
+        self
+    }
 }
 
 /// One rollout of the final policy, with its trace.
@@ -110,75 +168,6 @@ pub trait Observer: Sync {
 pub struct Silent;
 impl Observer for Silent {}
 
-/// Maps CMA-ES from whitened coordinates z to θ = m₀ + D·z, with D the task's initial
-/// standard deviations, so that σ₀ is relative to the initial policy like the other
-/// algorithms' initial covariance.
-struct Scaled {
-    inner: CmaEs,
-    m0: Vec<f64>,
-    d: Vec<f64>,
-    dist: Gaussian,
-}
-
-impl Scaled {
-    fn map_dist(inner: &CmaEs, m0: &[f64], d: &[f64]) -> Result<Gaussian, AlgError> {
-        let g = inner.distribution();
-        let n = m0.len();
-        let mean = empowered::nalgebra::DVector::from_fn(n, |i, _| m0[i] + d[i] * g.mean()[i]);
-        let cov = empowered::nalgebra::DMatrix::from_fn(n, n, |i, j| d[i] * d[j] * g.cov()[(i, j)]);
-        Gaussian::new(mean, cov)
-    }
-}
-
-impl SearchAlgorithm for Scaled {
-    fn name(&self) -> &'static str {
-        "cmaes"
-    }
-    fn dim(&self) -> usize {
-        self.m0.len()
-    }
-    fn population_size(&self) -> usize {
-        self.inner.population_size()
-    }
-    fn iteration(&self) -> usize {
-        self.inner.iteration()
-    }
-    fn distribution(&self) -> &Gaussian {
-        &self.dist
-    }
-    fn ask(&mut self) -> Vec<Vec<f64>> {
-        self.inner
-            .ask()
-            .into_iter()
-            .map(|z| {
-                z.iter()
-                    .enumerate()
-                    .map(|(i, v)| self.m0[i] + self.d[i] * v)
-                    .collect()
-            })
-            .collect()
-    }
-    fn tell(&mut self, batch: &Batch<'_>) -> Result<UpdateReport, AlgError> {
-        let zs: Vec<Vec<f64>> = batch
-            .thetas
-            .iter()
-            .map(|t| {
-                t.iter()
-                    .enumerate()
-                    .map(|(i, v)| (v - self.m0[i]) / self.d[i])
-                    .collect()
-            })
-            .collect();
-        let mut report = self.inner.tell(&Batch::new(&zs, batch.rewards))?;
-        let new = Scaled::map_dist(&self.inner, &self.m0, &self.d)?;
-        report.entropy_before = self.dist.entropy();
-        report.entropy_after = new.entropy();
-        report.gaussian_kl = new.kl(&self.dist);
-        self.dist = new;
-        Ok(report)
-    }
-}
-
 /// Builds the algorithm of a setting for a task.
 pub fn build_algorithm<T: Task>(
     setting: &SettingSpec,
@@ -186,65 +175,22 @@ pub fn build_algorithm<T: Task>(
     task: &T,
     seed: u64,
 ) -> Result<Box<dyn SearchAlgorithm>, ExperimentError> {
-    let mean = task.initial_mean();
-    let std = task.initial_std();
-    let initial = Gaussian::diagonal(mean.clone(), std.iter().map(|s| s * s).collect())?;
-    let epsilon = setting.epsilon.unwrap_or(experiment.epsilon);
-    Ok(match setting.algorithm {
-        AlgorithmKind::Reps => Box::new(Reps::new(
-            initial,
-            RepsConfig {
-                epsilon,
-                population_size: experiment.samples,
-                seed,
-                covariance_floor: setting.covariance_floor.unwrap_or_default(),
-                ..RepsConfig::default()
-            },
-        )?),
-        AlgorithmKind::Empowered => {
-            let region = task.outcome_region();
-            let space = OutcomeSpace::Continuous(BoxRegion::new(region.lower, region.upper)?);
-            Box::new(EmpoweredSkills::new(
-                initial,
-                space,
-                setting.empowered_config(experiment, seed),
-            )?)
-        }
-        AlgorithmKind::More => {
-            let mut cfg = MoreConfig {
-                epsilon,
-                population_size: Some(experiment.samples),
-                seed,
-                ..MoreConfig::default()
-            };
-            if let Some(g) = setting.gamma {
-                cfg.gamma = g;
-            }
-            if let Some(h) = setting.h0 {
-                cfg.h0 = h;
-            }
-            if setting.pool_size.is_some() {
-                cfg.pool_size = setting.pool_size;
-            }
-            Box::new(More::new(initial, cfg)?)
-        }
-        AlgorithmKind::Cmaes => {
-            let cfg = CmaEsConfig {
-                sigma0: setting.sigma0.unwrap_or(1.0),
-                population_size: Some(experiment.samples),
-                seed,
-                ..CmaEsConfig::default()
-            };
-            let inner = CmaEs::new(vec![0.0; mean.len()], cfg)?;
-            let dist = Scaled::map_dist(&inner, &mean, &std)?;
-            Box::new(Scaled {
-                inner,
-                m0: mean,
-                d: std,
-                dist,
-            })
-        }
-    })
+    let region = task.outcome_region();
+    let start = Start::Episodic {
+        mean: task.initial_mean(),
+        std: task.initial_std(),
+        region: BoxRegion::new(region.lower, region.upper)?,
+    };
+    match setting
+        .algorithm
+        .build(&experiment.defaults(), seed, start)?
+    {
+        Algorithm::Episodic(a) => Ok(a),
+        Algorithm::Contextual(_) => Err(ExperimentError::Config(format!(
+            "{}: a contextual algorithm on a plain task",
+            setting.label()
+        ))),
+    }
 }
 
 struct Evaluated {
@@ -286,25 +232,13 @@ fn evaluate<T: Task>(
 }
 
 fn batch_metrics(policy: &Gaussian, ev: &Evaluated, iteration: usize) -> IterationRecord {
-    let n = ev.rewards.len() as f64;
-    IterationRecord {
+    IterationRecord::of_batch(
         iteration,
-        policy_entropy: policy.entropy(),
-        outcome_entropy: gaussian_fit_entropy(&ev.outcomes),
-        outcome_entropy_knn: knn_entropy(&ev.outcomes, 3),
-        mean_reward: ev.rewards.iter().sum::<f64>() / n,
-        max_reward: ev.rewards.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
-        kl: None,
-        eta: None,
-        feature_residual: None,
-        solver_status: None,
-        solver_iterations: 0,
-        clamped_outcomes: 0,
-        covariance_floor_applied: false,
-        covariance_floor_directions: 0,
-        quadrature_refined: false,
-        failures: ev.failures.clone(),
-    }
+        policy.entropy(),
+        &ev.rewards,
+        &ev.outcomes,
+        ev.failures.clone(),
+    )
 }
 
 /// Runs one trial of one setting.
@@ -324,7 +258,7 @@ pub fn run_trial<T: Task>(
     for it in 0..experiment.iterations {
         let thetas = alg.ask();
         let ev = evaluate(task, &thetas, seed, it)?;
-        let mut rec = batch_metrics(alg.distribution(), &ev, it);
+        let rec = batch_metrics(alg.distribution(), &ev, it);
         let report = alg
             .tell(&Batch::with_outcomes(&thetas, &ev.rewards, &ev.outcomes))
             .map_err(|e| ExperimentError::Update {
@@ -333,15 +267,7 @@ pub fn run_trial<T: Task>(
                 iteration: it,
                 cause: e,
             })?;
-        rec.kl = Some(report.kl);
-        rec.eta = report.eta;
-        rec.feature_residual = report.feature_residual;
-        rec.solver_status = Some(format!("{:?}", report.solver_status));
-        rec.clamped_outcomes = report.clamped_outcomes;
-        rec.solver_iterations = report.solver_iterations;
-        rec.covariance_floor_applied = report.covariance_floor_applied;
-        rec.covariance_floor_directions = report.covariance_floor_directions;
-        rec.quadrature_refined = report.quadrature_refined;
+        let rec = rec.with_update(&report);
         observer.on_iteration(&label, trial, &rec);
         records.push(rec);
     }

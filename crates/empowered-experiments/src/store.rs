@@ -22,8 +22,26 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::config::ExperimentConfig;
-use crate::runner::TrialResult;
+use crate::runner::{IterationRecord, TrialResult};
 use crate::ExperimentError;
+
+/// A finished trial as the store keeps it: one JSON file, and its per-iteration metrics
+/// as JSON lines beside it.
+pub trait StoredTrial: Serialize + DeserializeOwned {
+    /// The trial's index.
+    fn trial(&self) -> usize;
+    /// Its per-iteration metrics.
+    fn records(&self) -> &[IterationRecord];
+}
+
+impl<Tr: Serialize + DeserializeOwned> StoredTrial for TrialResult<Tr> {
+    fn trial(&self) -> usize {
+        self.trial
+    }
+    fn records(&self) -> &[IterationRecord] {
+        &self.records
+    }
+}
 
 /// Writes `bytes` to `path` atomically (temporary file + rename), through the same path
 /// as the figures ([`empowered_plot::write_atomic`]).
@@ -57,10 +75,10 @@ pub struct Provenance {
 }
 
 #[derive(Serialize)]
-struct StoredTrial<'a, Tr: Serialize> {
+struct WithProvenance<'a, R: Serialize> {
     provenance: &'a Provenance,
     #[serde(flatten)]
-    result: &'a TrialResult<Tr>,
+    result: &'a R,
 }
 
 #[derive(Deserialize)]
@@ -220,7 +238,7 @@ impl Store {
                     .and_then(|n| n.strip_suffix(".json"))
                     .and_then(|n| n.parse::<usize>().ok());
                 if let Some(t) = trial {
-                    self.load_trial::<serde::de::IgnoredAny>(&slug, t)?;
+                    self.load::<serde::de::IgnoredAny>(&slug, t)?;
                 }
             }
         }
@@ -262,6 +280,15 @@ impl Store {
         slug: &str,
         trial: usize,
     ) -> Result<Option<TrialResult<Tr>>, ExperimentError> {
+        self.load(slug, trial)
+    }
+
+    /// [`Store::load_trial`] for any stored trial type.
+    pub fn load<R: DeserializeOwned>(
+        &self,
+        slug: &str,
+        trial: usize,
+    ) -> Result<Option<R>, ExperimentError> {
         let path = self.trial_path(slug, trial, "json");
         let Ok(text) = fs::read_to_string(&path) else {
             return Ok(None);
@@ -303,36 +330,36 @@ impl Store {
 
     /// Stores a finished trial atomically (metrics log first, then the trial file that
     /// marks it finished).
-    pub fn save_trial<Tr: Serialize>(
+    pub fn save_trial<R: StoredTrial>(
         &self,
         slug: &str,
-        result: &TrialResult<Tr>,
+        result: &R,
     ) -> Result<(), ExperimentError> {
         let dir = self.root.join("trials").join(slug);
         fs::create_dir_all(&dir)
             .map_err(|e| ExperimentError::Io(format!("cannot create {}: {e}", dir.display())))?;
         let mut lines = String::new();
-        for r in &result.records {
+        for r in result.records() {
             lines.push_str(
                 &serde_json::to_string(r).map_err(|e| ExperimentError::Io(e.to_string()))?,
             );
             lines.push('\n');
         }
         write_atomic(
-            &self.trial_path(slug, result.trial, "jsonl"),
+            &self.trial_path(slug, result.trial(), "jsonl"),
             lines.as_bytes(),
         )?;
         let provenance = Provenance {
             config: self.config_text.clone(),
             setting: slug.to_string(),
-            trial: result.trial,
+            trial: result.trial(),
         };
-        let json = serde_json::to_vec(&StoredTrial {
+        let json = serde_json::to_vec(&WithProvenance {
             provenance: &provenance,
             result,
         })
         .map_err(|e| ExperimentError::Io(e.to_string()))?;
-        write_atomic(&self.trial_path(slug, result.trial, "json"), &json)
+        write_atomic(&self.trial_path(slug, result.trial(), "json"), &json)
     }
 
     /// Writes a file below the folder atomically.

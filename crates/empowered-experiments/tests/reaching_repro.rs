@@ -38,16 +38,37 @@ fn reproduce_reaching_writes_the_table_and_figures() {
     }
     // The thesis's numbers are printed beside ours.
     assert!(report.table.contains("-17.394 ± 0.989") && report.table.contains("-2144.0 ± 1946.0"));
-    assert_eq!(report.checks.len(), 5, "{:?}", report.checks);
-    assert!(
-        report.checks[0].starts_with("the dual converged"),
-        "{:?}",
-        report.checks
+    let ids: Vec<&str> = report.claims.iter().map(|c| c.id.as_str()).collect();
+    assert_eq!(
+        ids,
+        [
+            "reaching.converged",
+            "reaching.entropy-rises",
+            "reaching.entropy-above-baselines",
+            "reaching.reward-kept",
+            "reaching.policy-entropy-marginal",
+            "reaching.policy-entropy-below-more",
+            "reaching.reps-hull",
+            "reaching.hull-ratio",
+        ]
+    );
+    // The claims are in summary.json as data, beside every setting's summary.
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let stored: Vec<empowered_experiments::reproduce::Claim> =
+        serde_json::from_value(summary["claims"].clone()).unwrap();
+    assert_eq!(stored, report.claims);
+    assert_eq!(
+        summary["experiments"][0]["settings"]
+            .as_array()
+            .unwrap()
+            .len(),
+        6
     );
     // The middle joint's area and the solver statuses are reported beside the table.
     assert!(report.table.contains("hull area [mm²]"), "{}", report.table);
     assert!(
-        report.table.contains("REPS: solver Converged"),
+        report.table.contains("REPS: solver converged"),
         "{}",
         report.table
     );
@@ -114,4 +135,47 @@ algorithm = "cmaes"
         std::fs::read(out.join("summary.json")).unwrap()
     };
     assert_eq!(run(1), run(3));
+}
+
+/// `docs/adding-an-experiment.md`'s worked example, compiled into this test.
+#[allow(dead_code)]
+#[path = "../examples/tiny_reproduction.rs"]
+mod tiny_reproduction;
+
+#[test]
+fn the_documented_example_reproduction_runs_and_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let opts = ReproduceOptions {
+        trials: Some(2),
+        iterations: Some(2),
+        ..ReproduceOptions::new(dir.path().join("tiny"))
+    };
+    let repro = tiny_reproduction::reproduction(&opts);
+    let report = empowered_experiments::reproduce::driver::run(&repro, &opts).unwrap();
+    assert_eq!(report.claims.len(), 1);
+    assert!(report.claims[0].holds.is_some());
+    assert!(
+        report.table.contains("outcome entropy above REPS"),
+        "{}",
+        report.table
+    );
+    assert!(report.figures.iter().all(|f| f.exists()));
+    let again = ReproduceOptions {
+        resume: true,
+        ..opts.clone()
+    };
+    assert_eq!(
+        empowered_experiments::reproduce::driver::run(&repro, &again)
+            .unwrap()
+            .resumed,
+        4
+    );
+    // The document shows the example as it is compiled here.
+    let doc = include_str!("../../../docs/adding-an-experiment.md");
+    let source = include_str!("../examples/tiny_reproduction.rs");
+    let body = &source[source.find("use ").unwrap()..];
+    assert!(
+        doc.contains(body),
+        "docs/adding-an-experiment.md shows an outdated example"
+    );
 }

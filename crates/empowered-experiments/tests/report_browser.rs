@@ -13,7 +13,6 @@ use std::time::{Duration, Instant};
 
 use base64::Engine as _;
 use empowered_experiments::reproduce::all::{reproduce_parts, BuildInfo, Part};
-use empowered_experiments::reproduce::report::{verdict, Verdict};
 use empowered_experiments::reproduce::table_tennis::{
     experiment_config, reproduce_with, Experiment,
 };
@@ -193,26 +192,32 @@ fn report_html_is_self_contained_and_renders_in_chromium() {
         );
         assert!(s.report.table.contains("|---|"), "a Markdown table");
     }
-    let checks: Vec<&String> = all.sections.iter().flat_map(|s| &s.report.checks).collect();
+    let claims: Vec<_> = all.sections.iter().flat_map(|s| &s.report.claims).collect();
     // Every part checks claims; the report lists each once, with its mark.
-    assert!(all.sections.iter().all(|s| !s.report.checks.is_empty()));
-    let marked = |class: &str| html.matches(&format!("<tr class=\"{class}\">")).count();
+    assert!(all.sections.iter().all(|s| !s.report.claims.is_empty()));
+    let marked = |class: &str| html.matches(&format!("<tr class=\"{class}\" ")).count();
     assert_eq!(
         marked("pass") + marked("fail") + marked("info"),
-        checks.len(),
+        claims.len(),
         "one row per claim"
     );
-    for (class, v) in [
-        ("pass", Verdict::Holds),
-        ("fail", Verdict::Fails),
-        ("info", Verdict::Info),
-    ] {
+    for (class, v) in [("pass", Some(true)), ("fail", Some(false)), ("info", None)] {
         assert_eq!(
             marked(class),
-            checks.iter().filter(|c| verdict(c) == v).count(),
+            claims.iter().filter(|c| c.holds == v).count(),
             "{class}"
         );
     }
+    for c in &claims {
+        assert!(html.contains(&format!("id=\"claim-{}\"", c.id)), "{}", c.id);
+    }
+    // The banner counts the typed claims.
+    let holds = claims.iter().filter(|c| c.holds == Some(true)).count();
+    let fails = claims.iter().filter(|c| c.holds == Some(false)).count();
+    assert!(html.contains(&format!(
+        "<strong>{holds} of {} checked claims hold</strong>",
+        holds + fails
+    )));
     // Tables: Table 5.1, 5.2 and the others, rendered from Markdown; solver statuses.
     assert!(html.matches("<table>").count() >= 8, "tables");
     assert!(html.contains("Table 5.1") && html.contains("Table 5.2"));
@@ -301,8 +306,8 @@ fn report_html_is_self_contained_and_renders_in_chromium() {
         let c = colours(&png_path);
         assert!(c.total > 1_000_000, "{name}: {} pixels", c.total);
         // Every claim's mark is a coloured cell, visible on the first screen.
-        let holds = checks.iter().any(|c| verdict(c) == Verdict::Holds);
-        let fails = checks.iter().any(|c| verdict(c) == Verdict::Fails);
+        let holds = claims.iter().any(|c| c.holds == Some(true));
+        let fails = claims.iter().any(|c| c.holds == Some(false));
         assert_eq!(c.pass > 200, holds, "{name}: pass colour {} px", c.pass);
         assert_eq!(c.fail > 200, fails, "{name}: fail colour {} px", c.fail);
     }

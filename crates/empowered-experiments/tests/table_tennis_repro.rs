@@ -52,7 +52,7 @@ fn tiny_reproduction_writes_tables_and_figures() {
         "# Claim checks",
         "MORE ε = 0.05",
         "launch velocity carries Gaussian noise",
-        "REPS: solver Converged",
+        "REPS: solver converged",
     ] {
         assert!(table.contains(needle), "table lacks {needle:?}:\n{table}");
     }
@@ -60,16 +60,31 @@ fn tiny_reproduction_writes_tables_and_figures() {
         let beta_label = format!("| β={b} |");
         assert!(table.contains(&beta_label), "table lacks {beta_label:?}");
     }
-    // Eight claim lines: entropy, reward margin, cost of the largest β, edge, REPS's
-    // entropy against the thesis's, policy entropies close, speed spread, landing
-    // spread in experiment 2.
-    assert_eq!(report.checks.len(), 10, "{:?}", report.checks);
-    assert!(
-        report.checks[0].starts_with("exp. 1: the dual converged")
-            && report.checks[1].starts_with("exp. 2: the dual converged"),
-        "{:?}",
-        report.checks
+    let ids: Vec<&str> = report.claims.iter().map(|c| c.id.as_str()).collect();
+    assert_eq!(
+        ids,
+        [
+            "table-tennis.exp1.converged",
+            "table-tennis.exp2.converged",
+            "table-tennis.exp1.entropy-rises",
+            "table-tennis.exp1.entropy-far-above-reps",
+            "table-tennis.exp1.reward-within-margin",
+            "table-tennis.exp1.largest-beta-pays",
+            "table-tennis.exp1.away-from-edge",
+            "table-tennis.exp1.reps-entropy-near-thesis",
+            "table-tennis.exp1.policy-entropies-close",
+            "table-tennis.exp2.speeds-spread",
+            "table-tennis.exp2.landings-spread-less",
+        ]
     );
+    // A measurement without a criterion is not checked; every other claim is.
+    for c in &report.claims {
+        assert_eq!(
+            c.holds.is_none(),
+            c.id.ends_with("largest-beta-pays"),
+            "{c:?}"
+        );
+    }
 
     for stem in [
         "fig5_4_robot",

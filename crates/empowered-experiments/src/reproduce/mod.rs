@@ -1,14 +1,23 @@
-//! One command per thesis experiment: the configuration with the thesis's settings, the
-//! run, the table with the thesis's numbers beside ours, and the figures.
+//! The thesis's experiments, each a short description ([`driver::Reproduction`]): its
+//! experiments (settings as data), its claims (functions of the results returning
+//! [`claim::Claim`]), its tables and its figures. One driver ([`driver::run`]) runs any
+//! of them through the experiment runner, with the store, `--resume`, `--force` and
+//! progress. `docs/adding-an-experiment.md` shows how to add one.
 
 pub mod all;
+pub mod claim;
+pub mod claims;
 pub mod contextual;
+pub mod driver;
+pub mod figures;
 pub mod reaching;
 pub mod report;
 pub mod table;
 pub mod table_tennis;
 
 use std::path::PathBuf;
+
+pub use claim::Claim;
 
 /// Options shared by the reproductions.
 #[derive(Debug, Clone)]
@@ -31,91 +40,75 @@ pub struct ReproduceOptions {
     pub skip_baselines: bool,
 }
 
+impl ReproduceOptions {
+    /// Options for `out` with the thesis's trials and iterations, seed 2017, quiet.
+    pub fn new(out: impl Into<PathBuf>) -> Self {
+        ReproduceOptions {
+            out: out.into(),
+            resume: false,
+            progress: false,
+            force: false,
+            seed: 2017,
+            trials: None,
+            iterations: None,
+            skip_baselines: false,
+        }
+    }
+
+    /// The options of one experiment's run.
+    pub fn run_options(&self) -> crate::RunOptions {
+        crate::RunOptions {
+            resume: self.resume,
+            progress: self.progress,
+            force: self.force,
+        }
+    }
+}
+
 /// What a reproduction wrote.
 #[derive(Debug, Clone)]
 pub struct ReproduceReport {
     /// The results folder.
     pub out: PathBuf,
-    /// The comparison table in Markdown (also written to the folder).
+    /// The tables in Markdown (also written to the folder).
     pub table: String,
     /// Figures written (PNG paths; an SVG sits beside each).
     pub figures: Vec<PathBuf>,
     /// Trials loaded from an earlier run.
     pub resumed: usize,
-    /// Findings checked against the thesis's claims, one line each.
-    pub checks: Vec<String>,
+    /// The thesis's claims checked on the run (also in `summary.json`).
+    pub claims: Vec<Claim>,
 }
 
-/// The index of the trial whose final outcome entropy is closest to the median over the
-/// setting's trials (the lower median for an even count), so that a figure of one trial
-/// shows a typical run rather than the first. `None` for no trials.
-pub fn median_trial<Tr>(trials: &[crate::runner::TrialResult<Tr>]) -> Option<usize> {
-    let h: Vec<(usize, f64)> = trials
-        .iter()
-        .enumerate()
-        .filter_map(|(i, t)| t.records.last().map(|r| (i, r.outcome_entropy)))
-        .collect();
-    if h.is_empty() {
-        return None;
+/// The baselines' settings shared by the reproductions: MORE with the MORE paper's
+/// settings, set explicitly because the experiment layer's default ε = 0.5 would apply
+/// otherwise (`docs/reproductions/table-tennis.md` gives the grid runs behind them).
+pub mod baselines {
+    use crate::config::SettingSpec;
+    use crate::spec::{AlgorithmSpec, CmaEsSpec, MoreSpec};
+
+    /// MORE's KL bound (the MORE paper's 0.05).
+    pub const MORE_EPSILON: f64 = 0.05;
+    /// MORE's entropy rate γ (MORE's default, as in the public MORE code).
+    pub const MORE_GAMMA: f64 = 0.99;
+    /// MORE's entropy floor h₀ in nats (MORE's default).
+    pub const MORE_H0: f64 = -75.0;
+
+    /// MORE with [`MORE_EPSILON`], [`MORE_GAMMA`] and [`MORE_H0`].
+    pub fn more() -> SettingSpec {
+        SettingSpec::new(AlgorithmSpec::More(MoreSpec {
+            epsilon: Some(MORE_EPSILON),
+            gamma: Some(MORE_GAMMA),
+            h0: Some(MORE_H0),
+            pool_size: None,
+        }))
     }
-    let mut sorted: Vec<f64> = h.iter().map(|x| x.1).collect();
-    sorted.sort_by(f64::total_cmp);
-    let median = sorted[(sorted.len() - 1) / 2];
-    h.iter()
-        .min_by(|a, b| {
-            (a.1 - median)
-                .abs()
-                .total_cmp(&(b.1 - median).abs())
-                .then(a.0.cmp(&b.0))
-        })
-        .map(|x| x.0)
-}
 
-/// The share of converged dual solves that the fidelity claim asks of every setting.
-pub const CONVERGED_SHARE: f64 = 0.9;
-
-/// The claim that the dual solves of every setting with a dual (REPS, Empowered Skills,
-/// MORE) ended converged in at least [`CONVERGED_SHARE`] of the updates, with the lowest.
-pub fn converged_claim(summaries: &[crate::experiment::SettingSummary]) -> String {
-    let with_dual: Vec<_> = summaries
-        .iter()
-        .filter(|s| {
-            s.solver_statuses.keys().any(|k| k != "NotApplicable")
-                && s.solver_statuses.values().sum::<usize>() > 0
-        })
-        .collect();
-    let Some(lowest) = with_dual
-        .iter()
-        .min_by(|a, b| a.converged_fraction().total_cmp(&b.converged_fraction()))
-    else {
-        return "the dual converged in ≥ 90 % of every setting's updates: no setting has a dual; not checked".into();
-    };
-    let holds = with_dual
-        .iter()
-        .all(|s| s.converged_fraction() >= CONVERGED_SHARE);
-    format!(
-        "the dual converged (not at a bound, not repaired, not at the iteration limit) in ≥ {:.0} % of every setting's updates: {} (lowest: {} {:.1} %)",
-        100.0 * CONVERGED_SHARE,
-        table_tennis::yes(holds),
-        lowest.label,
-        100.0 * lowest.converged_fraction()
-    )
-}
-
-/// One line per setting: how its updates' dual solves ended, and how often the
-/// covariance floor acted, for the tables' notes.
-pub fn solver_notes(summaries: &[crate::experiment::SettingSummary]) -> Vec<String> {
-    summaries
-        .iter()
-        .filter(|s| !s.solver_statuses.is_empty())
-        .map(|s| {
-            format!(
-                "{}: solver {}; covariance floor acted in {:.0} % of updates ({:.1} eigen-directions raised on average)",
-                s.label,
-                s.solver_status_line(),
-                100.0 * s.floor_fraction,
-                s.floor_directions
-            )
-        })
-        .collect()
+    /// CMA-ES with initial step `sigma0` in units of the task's initial standard
+    /// deviations.
+    pub fn cmaes(sigma0: f64) -> SettingSpec {
+        SettingSpec::new(AlgorithmSpec::Cmaes(CmaEsSpec {
+            sigma0: Some(sigma0),
+        }))
+    }
 }

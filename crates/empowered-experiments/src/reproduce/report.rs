@@ -5,9 +5,10 @@
 //!
 //! The report is built from what the reproductions already produce and reads it
 //! generically: the Markdown tables are rendered as they are (new rows, columns and
-//! sections flow in), the claim checks are judged by their `yes`/`NO` marks, the
-//! configurations and per-iteration metrics are read from the experiment folders. A new
-//! reproduction is one more [`ReportSection`].
+//! sections flow in), the claims are the reproductions' typed [`Claim`]s (their verdict
+//! is `Claim::holds`; no text is parsed), the configurations and per-iteration metrics
+//! are read from the experiment folders. A new reproduction is one more
+//! [`ReportSection`].
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -15,51 +16,13 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use base64::Engine as _;
+use empowered::SolverStatus;
 use pulldown_cmark::{html, Event, HeadingLevel, Options, Parser, Tag, TagEnd};
 
+use super::claim::{Claim, Tally};
 use super::ReproduceReport;
 use crate::config::ExperimentConfig;
 use crate::ExperimentError;
-
-/// How a claim check came out.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Verdict {
-    /// Every part of the check holds.
-    Holds,
-    /// At least one part of the check fails.
-    Fails,
-    /// A measurement without a pass/fail mark (or a check that could not be made).
-    Info,
-}
-
-/// Judges a claim-check line as the reproductions write them: each checked part ends
-/// in `: yes` or `: NO` (possibly followed by the numbers in parentheses); a line with
-/// neither reports a measurement.
-///
-/// ```
-/// use empowered_experiments::reproduce::report::{verdict, Verdict};
-/// assert_eq!(verdict("entropy rises with β: yes (1 → 2); above REPS: yes"), Verdict::Holds);
-/// assert_eq!(verdict("entropy rises with β: yes (1 → 2); above REPS: NO"), Verdict::Fails);
-/// assert_eq!(verdict("the largest β pays: reward 15.0 (−25 %)"), Verdict::Info);
-/// ```
-pub fn verdict(check: &str) -> Verdict {
-    let words = |mark: &str| {
-        check.match_indices(mark).any(|(i, _)| {
-            let after = &check[i + mark.len()..];
-            after
-                .chars()
-                .next()
-                .is_none_or(|c| !c.is_alphanumeric() && c != '_')
-        })
-    };
-    if words(": NO") {
-        Verdict::Fails
-    } else if words(": yes") {
-        Verdict::Holds
-    } else {
-        Verdict::Info
-    }
-}
 
 /// One reproduction in the report.
 #[derive(Debug, Clone)]
@@ -93,57 +56,37 @@ pub struct RunInfo {
 /// cannot be read is an error rather than a broken image.
 pub fn render(sections: &[ReportSection], info: &RunInfo) -> Result<String, ExperimentError> {
     let mut body = String::new();
-    let all: Vec<(usize, &String, Verdict)> = sections
+    let all: Vec<(usize, &Claim)> = sections
         .iter()
         .enumerate()
-        .flat_map(|(i, s)| s.report.checks.iter().map(move |c| (i, c, verdict(c))))
+        .flat_map(|(i, s)| s.report.claims.iter().map(move |c| (i, c)))
         .collect();
-    let holds = all.iter().filter(|c| c.2 == Verdict::Holds).count();
-    let fails = all.iter().filter(|c| c.2 == Verdict::Fails).count();
-    let info_n = all.len() - holds - fails;
-    let banner = if fails == 0 && holds > 0 {
-        "banner pass"
-    } else {
-        "banner fail"
-    };
-    let _ = write!(
+    let tally = Tally::of(all.iter().map(|c| c.1));
+    let _ = writeln!(
         body,
-        "<h1>Empowered Skills: the thesis's chapter 5, reproduced</h1>\n\
-         <p class=\"{banner}\" id=\"verdict\"><strong>{holds} of {} checked claims hold</strong>{}{}</p>\n",
-        holds + fails,
-        if fails > 0 {
-            format!(", <strong>{fails} fail</strong>")
-        } else {
-            String::new()
-        },
-        if info_n > 0 {
-            let noun = if info_n == 1 {
-                "measurement"
-            } else {
-                "measurements"
-            };
-            format!("; {info_n} further {noun} without a mark")
-        } else {
-            String::new()
-        },
+        "<h1>Empowered Skills: the thesis's chapter 5, reproduced</h1>"
     );
+    body.push_str(&banner(&tally));
     body.push_str(&run_table(sections, info));
     body.push_str("<h2 id=\"claims\">Claims</h2>\n");
     body.push_str(
-        "<p>Each line is a claim of the thesis checked on our runs, with our numbers and, where the thesis gives one, its number. ✔ holds, ✘ fails, • a measurement without a mark.</p>\n",
+        "<p>Each row is a claim of the thesis checked on our runs, with our numbers and, where the thesis gives one, its number. ✔ holds, ✘ fails, • not checked (a measurement without a criterion, or a check the run's settings do not allow).</p>\n",
     );
-    body.push_str("<table class=\"claims\">\n<thead><tr><th></th><th>experiment</th><th>claim, our numbers (and the thesis's)</th></tr></thead>\n<tbody>\n");
-    for (i, c, v) in &all {
-        let (class, mark) = match v {
-            Verdict::Holds => ("pass", "✔"),
-            Verdict::Fails => ("fail", "✘"),
-            Verdict::Info => ("info", "•"),
+    body.push_str("<table class=\"claims\">\n<thead><tr><th></th><th>experiment</th><th>claim</th><th>ours</th><th>the thesis</th></tr></thead>\n<tbody>\n");
+    for (i, c) in &all {
+        let (class, mark) = match c.holds {
+            Some(true) => ("pass", "✔"),
+            Some(false) => ("fail", "✘"),
+            None => ("info", "•"),
         };
         let _ = writeln!(
             body,
-            "<tr class=\"{class}\"><td class=\"mark\">{mark}</td><td>{}</td><td>{}</td></tr>",
+            "<tr class=\"{class}\" id=\"claim-{}\"><td class=\"mark\">{mark}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            escape(&c.id),
             escape(&sections[*i].title),
-            mark_parts(&escape(c))
+            escape(&c.statement),
+            escape(&c.ours),
+            escape(c.thesis.as_deref().unwrap_or("–"))
         );
     }
     body.push_str("</tbody></table>\n");
@@ -176,11 +119,28 @@ pub fn write(
     crate::store::write_atomic(path, html.as_bytes())
 }
 
-/// Colours each part's `yes`/`NO` in an (escaped) claim line.
-fn mark_parts(escaped: &str) -> String {
-    escaped
-        .replace(": yes", ": <b class=\"yes\">yes</b>")
-        .replace(": NO", ": <b class=\"no\">NO</b>")
+/// The verdict banner: how many claims hold, fail, and were not checked.
+fn banner(t: &Tally) -> String {
+    let class = if t.fails == 0 && t.holds > 0 {
+        "banner pass"
+    } else {
+        "banner fail"
+    };
+    format!(
+        "<p class=\"{class}\" id=\"verdict\"><strong>{} of {} checked claims hold</strong>{}{}</p>\n",
+        t.holds,
+        t.holds + t.fails,
+        if t.fails > 0 {
+            format!(", <strong>{} fail</strong>", t.fails)
+        } else {
+            String::new()
+        },
+        if t.unchecked > 0 {
+            format!("; {} not checked", t.unchecked)
+        } else {
+            String::new()
+        },
+    )
 }
 
 fn run_table(sections: &[ReportSection], info: &RunInfo) -> String {
@@ -273,6 +233,12 @@ fn experiment_folders(root: &Path) -> Vec<PathBuf> {
     found
 }
 
+/// The one field of a per-iteration record the report reads.
+#[derive(serde::Deserialize)]
+struct StatusOnly {
+    solver_status: Option<SolverStatus>,
+}
+
 /// The distribution of the dual solver's statuses over every update of every trial, per
 /// setting, from the per-iteration metrics (`trials/<setting>/trial-<k>.jsonl`).
 fn solver_statuses(experiments: &[PathBuf]) -> Result<String, ExperimentError> {
@@ -283,7 +249,7 @@ fn solver_statuses(experiments: &[PathBuf]) -> Result<String, ExperimentError> {
             ExperimentError::Io(format!("report: cannot read {}: {e}", path.display()))
         })?;
         let config = ExperimentConfig::from_toml(&text)?;
-        let mut rows: Vec<(String, BTreeMap<String, usize>)> = Vec::new();
+        let mut rows: Vec<(String, BTreeMap<SolverStatus, usize>)> = Vec::new();
         let mut names = std::collections::BTreeSet::new();
         for setting in &config.settings {
             let mut counts = BTreeMap::new();
@@ -296,12 +262,12 @@ fn solver_statuses(experiments: &[PathBuf]) -> Result<String, ExperimentError> {
                     continue;
                 };
                 for line in lines.lines().filter(|l| !l.trim().is_empty()) {
-                    let v: serde_json::Value = serde_json::from_str(line).map_err(|e| {
+                    let r: StatusOnly = serde_json::from_str(line).map_err(|e| {
                         ExperimentError::Io(format!("report: {}: {e}", log.display()))
                     })?;
-                    if let Some(s) = v.get("solver_status").and_then(|s| s.as_str()) {
-                        *counts.entry(s.to_string()).or_insert(0) += 1;
-                        names.insert(s.to_string());
+                    if let Some(s) = r.solver_status {
+                        *counts.entry(s).or_insert(0) += 1;
+                        names.insert(s);
                     }
                 }
             }
@@ -318,7 +284,7 @@ fn solver_statuses(experiments: &[PathBuf]) -> Result<String, ExperimentError> {
             config.iterations
         );
         for n in &names {
-            let _ = write!(out, "<th>{}</th>", escape(n));
+            let _ = write!(out, "<th>{n}</th>");
         }
         out.push_str("</tr></thead>\n<tbody>\n");
         for (label, counts) in &rows {
@@ -441,14 +407,64 @@ mod tests {
     use super::*;
 
     #[test]
-    fn verdicts_read_every_mark() {
-        assert_eq!(verdict("a: yes (1); b: yes"), Verdict::Holds);
-        assert_eq!(verdict("a: yes (1); b: NO (2)"), Verdict::Fails);
-        assert_eq!(verdict("a: NO"), Verdict::Fails);
-        // "NOT" and "yesterday" are words, not marks.
-        assert_eq!(verdict("a: NOT checked"), Verdict::Info);
-        assert_eq!(verdict("a: yesterday"), Verdict::Info);
-        assert_eq!(verdict("no REPS setting: not checked"), Verdict::Info);
+    fn the_banner_counts_typed_claims() {
+        let c = |h: Option<bool>| Claim {
+            holds: h,
+            ..Claim::new("x.y", "a claim")
+        };
+        let claims = [c(Some(true)), c(Some(true)), c(Some(false)), c(None)];
+        let b = banner(&Tally::of(&claims));
+        assert!(b.contains("banner fail"), "{b}");
+        assert!(b.contains("2 of 3 checked claims hold"), "{b}");
+        assert!(b.contains("<strong>1 fail</strong>; 1 not checked"), "{b}");
+        let b = banner(&Tally::of(&claims[..2]));
+        assert!(
+            b.contains("banner pass") && !b.contains("fail</strong>"),
+            "{b}"
+        );
+        // Nothing checked is no pass.
+        assert!(banner(&Tally::of(&claims[3..])).contains("banner fail"));
+    }
+
+    #[test]
+    fn claim_rows_are_escaped_and_marked_by_their_verdict() {
+        let report = ReproduceReport {
+            out: std::env::temp_dir().join("no-such-empowered-report"),
+            table: String::new(),
+            figures: Vec::new(),
+            resumed: 0,
+            claims: vec![
+                Claim::new("a.one", "entropy <rises>")
+                    .ours("1 → 2")
+                    .holds(true),
+                // Text that once read as a mark is only text now.
+                Claim::new("a.two", "x: yes").ours("y: NO"),
+            ],
+        };
+        let section = ReportSection {
+            title: "T".into(),
+            report,
+            wall: Duration::from_secs(1),
+        };
+        let info = RunInfo {
+            commit: "c".into(),
+            command: "cmd".into(),
+            seed: 1,
+            threads: 1,
+            wall: Duration::from_secs(1),
+            finished: "now".into(),
+        };
+        let html = render(&[section], &info).unwrap();
+        assert!(
+            html.contains("<tr class=\"pass\" id=\"claim-a.one\">"),
+            "{html}"
+        );
+        assert!(
+            html.contains("<tr class=\"info\" id=\"claim-a.two\">"),
+            "{html}"
+        );
+        assert!(html.contains("entropy &lt;rises&gt;") && !html.contains("<rises>"));
+        assert!(html.contains("1 of 1 checked claims hold</strong>; 1 not checked"));
     }
 
     #[test]
