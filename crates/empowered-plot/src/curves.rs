@@ -8,10 +8,11 @@ use plotters::prelude::*;
 use crate::clip;
 use crate::error::{check_finite, check_panel_size, check_range};
 use crate::render::{
-    auto_columns, fmt_log_tick, fmt_tick, pad_range, panel_chart, write_scene, Axes, Bounds,
-    DrawResult, Layout, Legend, Scene, Swatch, Written,
+    auto_columns, pad_range, panel_chart, write_scene, Axes, Bounds, DrawResult, Layout, Legend,
+    Scene, Swatch, Written,
 };
 use crate::style::{palette, Rgb};
+use crate::ticks::{fmt_log_tick, fmt_tick};
 use crate::PlotError;
 
 /// One line of a learning-curve panel: the mean over trials and its standard deviation.

@@ -64,6 +64,7 @@ mod robot;
 mod scatter;
 mod style;
 mod table;
+mod ticks;
 mod trajectories;
 
 pub use arms::{arm_postures, ArmPanel, ArmPostures};
