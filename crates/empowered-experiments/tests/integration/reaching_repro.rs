@@ -139,7 +139,7 @@ algorithm = "cmaes"
 
 /// `docs/adding-an-experiment.md`'s worked example, compiled into this test.
 #[allow(dead_code)]
-#[path = "../examples/tiny_reproduction.rs"]
+#[path = "../../examples/tiny_reproduction.rs"]
 mod tiny_reproduction;
 
 #[test]
@@ -171,8 +171,8 @@ fn the_documented_example_reproduction_runs_and_resumes() {
         4
     );
     // The document shows the example as it is compiled here.
-    let doc = include_str!("../../../docs/adding-an-experiment.md");
-    let source = include_str!("../examples/tiny_reproduction.rs");
+    let doc = include_str!("../../../../docs/adding-an-experiment.md");
+    let source = include_str!("../../examples/tiny_reproduction.rs");
     let body = &source[source.find("use ").unwrap()..];
     assert!(
         doc.contains(body),

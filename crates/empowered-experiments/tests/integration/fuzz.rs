@@ -448,7 +448,7 @@ fn the_same_batches_as_json_text_too() {
         .unwrap();
 }
 
-const EXAMPLE: &str = include_str!("../../../examples/update-empowered.json");
+const EXAMPLE: &str = include_str!("../../../../examples/update-empowered.json");
 
 #[test]
 fn truncated_and_mangled_documents_are_clean_errors() {
