@@ -185,14 +185,7 @@ pub struct ContextualSummary {
 impl ContextualSummary {
     /// The share of updates whose dual converged; NaN without updates.
     pub fn converged_fraction(&self) -> f64 {
-        let total: usize = self.statuses.values().sum();
-        let ok: usize = self
-            .statuses
-            .iter()
-            .filter(|(k, _)| k.is_converged())
-            .map(|(_, n)| n)
-            .sum();
-        ok as f64 / total as f64
+        crate::experiment::converged_fraction(&self.statuses)
     }
 }
 

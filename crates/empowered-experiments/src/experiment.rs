@@ -1,6 +1,7 @@
 //! Running a whole experiment: every (setting, trial) job in parallel, each stored as
 //! soon as it finishes, with a progress bar.
 
+use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::Mutex;
 
@@ -73,11 +74,11 @@ pub struct SettingSummary {
     /// Learning curves: per iteration, (policy entropy, outcome entropy, mean reward).
     pub curves: Vec<[Stat; 3]>,
     /// Failed rollouts of the final policies, by reason, summed over trials.
-    pub final_failures: std::collections::BTreeMap<String, usize>,
+    pub final_failures: BTreeMap<String, usize>,
     /// How the updates' dual solves ended, summed over iterations and trials
     /// (`"converged"`, `"bound_hit"`, `"fallback"`, ...).
     #[serde(default)]
-    pub solver_statuses: std::collections::BTreeMap<SolverStatus, usize>,
+    pub solver_statuses: BTreeMap<SolverStatus, usize>,
     /// Fraction of updates in which the covariance floor acted.
     #[serde(default)]
     pub floor_fraction: f64,
@@ -89,18 +90,23 @@ pub struct SettingSummary {
     pub refined_fraction: f64,
 }
 
+/// The share of updates in a status count whose dual converged (not at a bound, not
+/// repaired, not stopped at the iteration limit); NaN without updates.
+pub fn converged_fraction(statuses: &BTreeMap<SolverStatus, usize>) -> f64 {
+    let total: usize = statuses.values().sum();
+    let ok: usize = statuses
+        .iter()
+        .filter(|(k, _)| k.is_converged())
+        .map(|(_, n)| n)
+        .sum();
+    ok as f64 / total as f64
+}
+
 impl SettingSummary {
     /// The fraction of updates whose dual solve converged (not at a bound, not repaired,
     /// not stopped at the iteration limit); NaN without updates.
     pub fn converged_fraction(&self) -> f64 {
-        let total: usize = self.solver_statuses.values().sum();
-        let ok: usize = self
-            .solver_statuses
-            .iter()
-            .filter(|(k, _)| k.is_converged())
-            .map(|(_, n)| n)
-            .sum();
-        ok as f64 / total as f64
+        converged_fraction(&self.solver_statuses)
     }
 
     /// The solver statuses as `converged 96 %, bound_hit 4 %` (largest first).
@@ -111,10 +117,7 @@ impl SettingSummary {
 
 /// Solver statuses as `converged 96 %, bound_hit 4 %` (largest first), with the share
 /// of refined re-solves when there were any.
-pub fn status_line(
-    statuses: &std::collections::BTreeMap<SolverStatus, usize>,
-    refined_fraction: f64,
-) -> String {
+pub fn status_line(statuses: &BTreeMap<SolverStatus, usize>, refined_fraction: f64) -> String {
     let total: usize = statuses.values().sum();
     if total == 0 {
         return "–".into();
