@@ -43,7 +43,7 @@ fn bench(c: &mut Criterion) {
     let b = Batch::with_outcomes(&thetas, &rewards, &outcomes);
     let up = empowered_update(&q, &b, &cfg, &space, 0).unwrap();
     eprintln!(
-        "empowered: {} solver iterations, status {:?}, residual {:.2e}, kl {:.6}",
+        "empowered: {} solver iterations, status {}, residual {:.2e}, kl {:.6}",
         up.report.solver_iterations,
         up.report.solver_status,
         up.report.feature_residual.unwrap(),

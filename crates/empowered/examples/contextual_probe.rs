@@ -41,7 +41,7 @@ fn main() {
     let up = contextual_empowered_update(&q, &l0, &batch, &cfg, &region, 0).unwrap();
     let r = &up.report;
     println!(
-        "{:.1} ms, {} iterations, status {:?}, KL {:.4}, residual {:.1e}, notes {:?}",
+        "{:.1} ms, {} iterations, status {}, KL {:.4}, residual {:.1e}, notes {:?}",
         start.elapsed().as_secs_f64() * 1e3,
         r.solver_iterations,
         r.solver_status,

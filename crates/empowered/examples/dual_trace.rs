@@ -47,7 +47,7 @@ fn main() {
     let t = std::time::Instant::now();
     let sol = dual.solve(reps.eta, &opts);
     println!(
-        "beta' {:.3e} time {:?} status {:?} iters {}",
+        "beta' {:.3e} time {:?} status {} iters {}",
         beta / s,
         t.elapsed(),
         sol.status,

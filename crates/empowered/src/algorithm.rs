@@ -83,10 +83,15 @@ impl<'a> Batch<'a> {
 ///
 /// One spelling everywhere: serde, [`SolverStatus::as_str`], `Display` and `FromStr` all
 /// use the snake_case name (`"converged"`, `"bound_hit"`, ...), so the JSONL logs, the
-/// `update` command's JSON and the Python package agree.
+/// `update` command's JSON and the Python package agree. The order (`Ord`) runs from the
+/// best end of a dual solve to the worst: a re-solve replaces a solution it does not
+/// end worse than.
 ///
 /// ```
 /// use empowered::SolverStatus;
+/// assert!(SolverStatus::Converged < SolverStatus::MaxIterations);
+/// assert!(SolverStatus::MaxIterations < SolverStatus::BoundHit);
+/// assert!(SolverStatus::BoundHit < SolverStatus::Fallback);
 /// assert_eq!(SolverStatus::BoundHit.as_str(), "bound_hit");
 /// assert_eq!("bound_hit".parse::<SolverStatus>(), Ok(SolverStatus::BoundHit));
 /// assert_eq!(SolverStatus::Converged.to_string(), "converged");
@@ -154,7 +159,10 @@ impl std::str::FromStr for SolverStatus {
             .find(|x| x.as_str() == s)
             .ok_or_else(|| {
                 let names: Vec<&str> = SolverStatus::ALL.iter().map(|x| x.as_str()).collect();
-                format!("unknown solver status {s:?}; expected one of {}", names.join(", "))
+                format!(
+                    "unknown solver status {s:?}; expected one of {}",
+                    names.join(", ")
+                )
             })
     }
 }
@@ -289,6 +297,92 @@ pub fn sample_population(dist: &Gaussian, n: usize, seed: u64, iteration: usize)
             ))
         })
         .collect()
+}
+
+/// The ask/tell state of an algorithm that searches with one Gaussian (REPS, Empowered
+/// Skills, MORE): the current distribution, the initial one (the reference Σ₀ of the
+/// [`crate::CovarianceFloor`], for the algorithms that floor their fit) and the iteration
+/// counter. [`GaussianSearch::ask`] draws a population through [`sample_population`].
+///
+/// The algorithms hold it flattened into their serde state, so the JSON keys are
+/// `dist`, `reference` (absent without a floor) and `iteration`.
+///
+/// ```
+/// use empowered::{Gaussian, GaussianSearch};
+/// let mut s = GaussianSearch::new(Gaussian::isotropic(vec![0.0; 2], 1.0).unwrap());
+/// let thetas = s.ask(5, 7);
+/// assert_eq!(thetas, empowered::sample_population(s.distribution(), 5, 7, 0));
+/// s.advance(Some(Gaussian::isotropic(vec![1.0; 2], 0.5).unwrap()));
+/// assert_eq!((s.iteration(), s.distribution().mean()[0]), (1, 1.0));
+/// assert_eq!(s.reference().mean()[0], 0.0);
+/// ```
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GaussianSearch {
+    dist: Gaussian,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    reference: Option<Gaussian>,
+    iteration: usize,
+}
+
+impl GaussianSearch {
+    /// Starts at iteration 0 from `initial`, which is also kept as the reference.
+    pub fn new(initial: Gaussian) -> Self {
+        GaussianSearch {
+            reference: Some(initial.clone()),
+            dist: initial,
+            iteration: 0,
+        }
+    }
+
+    /// Starts from `initial` without keeping a reference (an algorithm without a
+    /// covariance floor).
+    pub fn without_reference(initial: Gaussian) -> Self {
+        GaussianSearch {
+            dist: initial,
+            reference: None,
+            iteration: 0,
+        }
+    }
+
+    /// The current search distribution.
+    pub fn distribution(&self) -> &Gaussian {
+        &self.dist
+    }
+
+    /// The reference of the covariance floor: the initial distribution (the current one
+    /// when none was kept).
+    pub fn reference(&self) -> &Gaussian {
+        self.reference.as_ref().unwrap_or(&self.dist)
+    }
+
+    /// The number of finished updates.
+    pub fn iteration(&self) -> usize {
+        self.iteration
+    }
+
+    /// The parameter dimension.
+    pub fn dim(&self) -> usize {
+        self.dist.dim()
+    }
+
+    /// `n` samples of this iteration, from the streams of `seed` ([`sample_population`]).
+    pub fn ask(&self, n: usize, seed: u64) -> Vec<Vec<f64>> {
+        sample_population(&self.dist, n, seed, self.iteration)
+    }
+
+    /// Ends an iteration: the distribution becomes `new` (unchanged with `None`, a
+    /// rejected update) and the counter moves on.
+    pub fn advance(&mut self, new: Option<Gaussian>) {
+        if let Some(d) = new {
+            self.dist = d;
+        }
+        self.iteration += 1;
+    }
+
+    /// Replaces the distribution within an iteration already counted.
+    pub(crate) fn set_distribution(&mut self, new: Gaussian) {
+        self.dist = new;
+    }
 }
 
 #[cfg(test)]

@@ -20,7 +20,6 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::empowered::EmpoweredConfig;
 use crate::error::{short, Error};
 use crate::outcome::OutcomeSpace;
 
@@ -147,139 +146,47 @@ impl Budget {
     }
 }
 
-/// The number of quadrature nodes of a continuous space, refused if it overflows.
-pub(crate) fn node_count(space: &OutcomeSpace, config: &EmpoweredConfig) -> Result<usize, Error> {
-    match space {
-        OutcomeSpace::Finite { categories } => Ok(*categories),
-        OutcomeSpace::Continuous(b) if b.dim() <= 3 => {
-            let n = config.quadrature.grid_points_per_dim;
-            n.checked_pow(b.dim() as u32).ok_or_else(|| {
-                Error::param(
-                    "grid_points_per_dim",
-                    n as f64,
-                    "the grid's node count overflows",
-                )
-            })
-        }
-        OutcomeSpace::Continuous(_) => Ok(config.quadrature.sobol_points),
-    }
+/// A configuration whose updates can be costed before they allocate: the configurations
+/// of the outcome-matching algorithms ([`crate::EmpoweredConfig`],
+/// [`crate::contextual::ContextualEmpoweredConfig`]) implement it beside their fields.
+pub trait CostModel {
+    /// The estimated worst-case memory and work of one update with `n` samples of
+    /// dimension `d` on `space`; sizes that overflow are refused.
+    fn update_cost(&self, space: &OutcomeSpace, n: usize, d: usize) -> Result<Cost, Error>;
+    /// Names the parameters that set the size of such an update, with their values, for
+    /// [`Budget::check`].
+    fn describe(&self, space: &OutcomeSpace, n: usize, d: usize) -> String;
 }
 
-/// The estimated worst-case memory and work of one Empowered Skills update with `n`
-/// samples of dimension `d`: the feature matrices Φ (N×k) and the node features, the
-/// vectors over the M nodes, the (k+1)² Hessian and its Cholesky factor, all solver
-/// iterations, and the weighted fit (N·d², d³).
-pub fn update_cost(
+/// The estimated worst-case memory and work of one update of `config`'s algorithm with
+/// `n` samples of dimension `d` ([`CostModel::update_cost`]).
+pub fn update_cost<C: CostModel + ?Sized>(
     space: &OutcomeSpace,
-    config: &EmpoweredConfig,
+    config: &C,
     n: usize,
     d: usize,
 ) -> Result<Cost, Error> {
-    let m = node_count(space, config)? as f64;
-    let (k, node_words) = match space {
-        OutcomeSpace::Finite { categories } => {
-            let c = *categories as f64;
-            // One-hot features on the identity: k = c and a dense c×c Gᵀ.
-            (c, c * c)
-        }
-        OutcomeSpace::Continuous(b) => {
-            let k = match &config.features.centers {
-                Some(c) => c.len(),
-                None => config.features.count.min(n),
-            } as f64;
-            let dim = b.dim() as f64;
-            let words = if (2..=3).contains(&b.dim()) {
-                // Per-coordinate factors only.
-                dim * config.quadrature.grid_points_per_dim as f64 * k
-            } else if b.dim() == 1 {
-                m * k
-            } else {
-                // Sobol points and the dense Gᵀ.
-                m * dim + m * k
-            };
-            (k, words)
-        }
-    };
-    let nf = n as f64;
-    let df = d as f64;
-    let sub = m.min(1024.0);
-    // b, p, the significant-node list and a few more vectors over the nodes.
-    let memory = Cost::words(
-        nf * k
-            + node_words
-            + 6.0 * m
-            + 4.0 * (k + 1.0).powi(2)
-            + nf * (k + 1.0)
-            + sub * k
-            + nf * df
-            + 4.0 * df * df,
-    );
-    // Per iteration: up to 3 evaluations of G·ν and E_p̂[φ] (2·M·k each), the exponentials
-    // over the nodes, the Hessian on the node subset and the Newton solve.
-    let per_iteration =
-        3.0 * (4.0 * m * k + 30.0 * m + 4.0 * nf * k) + 2.0 * sub * k * k + (k + 1.0).powi(3);
-    let iterations = config.max_iterations as f64 + 1.0;
-    let fit = nf * df * df + 2.0 * df * df * df;
-    let refined = match space {
-        OutcomeSpace::Continuous(b) if config.quadrature.refine && b.dim() <= 3 => {
-            refined_cost(b.dim(), config, k, nf)
-        }
-        _ => Cost::default(),
-    };
-    Ok(memory
-        + refined
-        + Cost {
-            bytes: 0.0,
-            flops: iterations * per_iteration + fit,
-        })
+    config.update_cost(space, n, d)
 }
 
-/// The worst case of the re-solve on a refined grid ([`crate::QuadratureConfig::refine`]),
-/// which runs while the coarse grid's setup is still held: at most n + the axis cap + 2
-/// cells per axis (about 4× the coarse nodes), the Hessian on up to 2^15 nodes, and 3×
-/// the iterations.
-fn refined_cost(dim: usize, config: &EmpoweredConfig, k: f64, nf: f64) -> Cost {
-    use crate::empowered::{refined_axis_cap, REFINED_HESSIAN_NODES, REFINED_ITERATION_FACTOR};
-    let n = config.quadrature.grid_points_per_dim;
-    let axis = (n + refined_axis_cap(n, dim).max(8) + 2) as f64;
-    let m = axis.powi(dim as i32);
-    let sub = m.min(REFINED_HESSIAN_NODES as f64);
-    let node_words = if dim == 1 {
-        m * k
-    } else {
-        dim as f64 * axis * k
-    };
-    let per_iteration =
-        3.0 * (4.0 * m * k + 30.0 * m + 4.0 * nf * k) + 2.0 * sub * k * k + (k + 1.0).powi(3);
-    let iterations = (REFINED_ITERATION_FACTOR * config.max_iterations) as f64 + 1.0;
-    Cost::words(node_words + 7.0 * m + sub * k)
-        + Cost {
-            bytes: 0.0,
-            flops: iterations * per_iteration,
-        }
+/// Names the parameters that set the size of an update ([`CostModel::describe`]).
+pub fn describe<C: CostModel + ?Sized>(
+    space: &OutcomeSpace,
+    config: &C,
+    n: usize,
+    d: usize,
+) -> String {
+    config.describe(space, n, d)
 }
 
-/// Names the parameters that set the size of an update, for [`Budget::check`].
-pub fn describe(space: &OutcomeSpace, config: &EmpoweredConfig, n: usize, d: usize) -> String {
-    match space {
-        OutcomeSpace::Finite { categories } => {
-            format!("categories = {categories} (with {n} samples of dimension {d})")
-        }
-        OutcomeSpace::Continuous(b) => {
-            let k = match &config.features.centers {
-                Some(c) => format!("{} pinned features", c.len()),
-                None => format!("feature_count = {}", config.features.count),
-            };
-            let nodes = if b.dim() <= 3 {
-                format!(
-                    "grid_points_per_dim = {} in {} dimension(s)",
-                    config.quadrature.grid_points_per_dim,
-                    b.dim()
-                )
-            } else {
-                format!("sobol_points = {}", config.quadrature.sobol_points)
-            };
-            format!("{nodes} with {k} (and {n} samples of dimension {d})")
-        }
-    }
+/// The number of nodes of a `points`-per-dimension grid in `dim` dimensions, refused if
+/// it overflows.
+pub fn grid_nodes(points: usize, dim: usize) -> Result<usize, Error> {
+    points.checked_pow(dim as u32).ok_or_else(|| {
+        Error::param(
+            "grid_points_per_dim",
+            points as f64,
+            "the grid's node count overflows",
+        )
+    })
 }

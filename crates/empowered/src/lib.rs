@@ -38,7 +38,9 @@ pub mod reps;
 pub mod rng;
 mod vexp;
 
-pub use algorithm::{sample_population, Batch, SearchAlgorithm, SolverStatus, UpdateReport};
+pub use algorithm::{
+    sample_population, Batch, GaussianSearch, SearchAlgorithm, SolverStatus, UpdateReport,
+};
 pub use budget::Budget;
 pub use cmaes::{CmaEs, CmaEsConfig};
 pub use empowered::{

@@ -304,6 +304,22 @@ fn log_weight(region: &BoxRegion, m: usize) -> f64 {
     }
 }
 
+/// A refined grid ([`Quadrature::refined_around`]) has at most about this many times the
+/// coarse grid's nodes: each of its d axes gets at most n·(4^(1/d) − 1) fine cells (n =
+/// the coarse points per dimension).
+pub const REFINED_NODE_FACTOR: f64 = 4.0;
+
+/// The most fine cells one axis of a refined d-dimensional grid gets.
+pub fn refined_axis_cap(n: usize, dim: usize) -> usize {
+    ((REFINED_NODE_FACTOR.powf(1.0 / dim as f64) - 1.0) * n as f64).floor() as usize
+}
+
+/// The most cells one axis of a grid of `n` points per dimension has after
+/// [`Quadrature::refined_around`]: the coarse cells, the fine ones and the two cut cells.
+pub fn refined_axis_len(n: usize, dim: usize) -> usize {
+    n + refined_axis_cap(n, dim).max(8) + 2
+}
+
 /// How the outcome integral is computed.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -477,6 +493,71 @@ impl Quadrature {
             }
             Rule::Points(p) => vec![self.log_weight; p.len()],
         }
+    }
+
+    /// The cells per axis of a grid, in node order (`None` for a point set).
+    pub fn grid_shape(&self) -> Option<Vec<usize>> {
+        match &self.rule {
+            Rule::Grid { axes, .. } => Some(axes.iter().map(Vec::len).collect()),
+            Rule::Points(_) => None,
+        }
+    }
+
+    /// The grid refined around weighted outcomes, for a dual re-solve when the outcomes
+    /// spread over a fraction of a cell (`None` for a point set or no outcomes).
+    ///
+    /// Along each dimension j, the range where the reweighted outcomes lie (their weighted
+    /// mean ± 4 weighted standard deviations, within their range) is split
+    /// ([`Quadrature::refined`]) into cells of at most a quarter of that standard deviation
+    /// and an eighth of a coarse cell, between 8 and [`refined_axis_cap`] of them, with
+    /// `n` the coarse grid's points per dimension.
+    ///
+    /// ```
+    /// use empowered::outcome::{BoxRegion, Quadrature, QuadratureConfig};
+    /// let region = BoxRegion::new(vec![0.0, 0.0], vec![1.0, 1.0]).unwrap();
+    /// let q = Quadrature::for_region(&region, &QuadratureConfig::default(), 0);
+    /// let outcomes = vec![vec![0.5, 0.5], vec![0.5001, 0.5], vec![0.5, 0.5002]];
+    /// let r = q.refined_around(&outcomes, &[0.4, 0.3, 0.3], 64).unwrap();
+    /// assert!(r.len() > q.len() && r.len() <= 4 * q.len());
+    /// assert!(r.resolution[0] < 1e-3 * q.resolution[0]);
+    /// ```
+    pub fn refined_around(
+        &self,
+        outcomes: &[Vec<f64>],
+        weights: &[f64],
+        n: usize,
+    ) -> Option<Quadrature> {
+        let dim = self.grid_shape()?.len();
+        if outcomes.is_empty() || outcomes.len() != weights.len() {
+            return None;
+        }
+        let mut intervals = Vec::with_capacity(dim);
+        let mut fine = Vec::with_capacity(dim);
+        for j in 0..dim {
+            let (lo, hi) = outcomes
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), o| {
+                    (a.min(o[j]), b.max(o[j]))
+                });
+            let mean: f64 = outcomes.iter().zip(weights).map(|(o, w)| w * o[j]).sum();
+            let sd = outcomes
+                .iter()
+                .zip(weights)
+                .map(|(o, w)| w * (o[j] - mean).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            let (lo, hi) = (lo.max(mean - 4.0 * sd), hi.min(mean + 4.0 * sd));
+            let target = (0.25 * sd).min(self.resolution[j] / 8.0);
+            let want = if target > 0.0 {
+                ((hi - lo) / target).ceil()
+            } else {
+                8.0
+            };
+            let cap = refined_axis_cap(n, dim).max(8) as f64;
+            fine.push(want.clamp(8.0, cap) as usize);
+            intervals.push((lo, hi));
+        }
+        self.refined(&intervals, &fine)
     }
 
     /// The grid with `[lo_j, hi_j]` (clipped to the region) split into `fine[j]` equal

@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::algorithm::{sample_population, Batch, SearchAlgorithm, UpdateReport};
+use crate::algorithm::{Batch, GaussianSearch, SearchAlgorithm, UpdateReport};
 use crate::dual::{solve_reps, SolverOptions};
 use crate::error::Error;
 use crate::gaussian::{CovarianceFloor, Gaussian};
@@ -216,9 +216,8 @@ pub fn reps_update_with_reference(
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Reps {
     config: RepsConfig,
-    dist: Gaussian,
-    reference: Gaussian,
-    iteration: usize,
+    #[serde(flatten)]
+    state: GaussianSearch,
 }
 
 impl Reps {
@@ -227,9 +226,7 @@ impl Reps {
         config.validate()?;
         Ok(Reps {
             config,
-            reference: initial.clone(),
-            dist: initial,
-            iteration: 0,
+            state: GaussianSearch::new(initial),
         })
     }
 
@@ -244,35 +241,30 @@ impl SearchAlgorithm for Reps {
         "reps"
     }
     fn dim(&self) -> usize {
-        self.dist.dim()
+        self.state.dim()
     }
     fn population_size(&self) -> usize {
         self.config.population_size
     }
     fn iteration(&self) -> usize {
-        self.iteration
+        self.state.iteration()
     }
     fn distribution(&self) -> &Gaussian {
-        &self.dist
+        self.state.distribution()
     }
     fn ask(&mut self) -> Vec<Vec<f64>> {
-        sample_population(
-            &self.dist,
-            self.config.population_size,
-            self.config.seed,
-            self.iteration,
-        )
+        self.state
+            .ask(self.config.population_size, self.config.seed)
     }
     fn tell(&mut self, batch: &Batch<'_>) -> Result<UpdateReport, Error> {
         let (new, report) = reps_update_with_reference(
-            &self.dist,
-            &self.reference,
+            self.state.distribution(),
+            self.state.reference(),
             batch,
             &self.config,
-            self.iteration,
+            self.state.iteration(),
         )?;
-        self.dist = new;
-        self.iteration += 1;
+        self.state.advance(Some(new));
         Ok(report)
     }
 }

@@ -15,9 +15,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use crate::algorithm::SolverStatus;
-use crate::dual::{
-    bisect_eta, kl_to_uniform, log_sum_exp, softmax_into, weights_for, SolverOptions,
-};
+use crate::dual::{log_sum_exp, softmax_into, solver, SolverOptions};
 
 /// Bound on |v| in standardised units: far beyond any baseline of standardised rewards,
 /// it only keeps a degenerate batch from running off.
@@ -358,130 +356,20 @@ impl ContextualDual<'_> {
                 (-opts.nu_bound, opts.nu_bound)
             }
         };
-        let on_lo = |x: &[f64], i: usize| x[i] <= bound(i).0 + 1e-12 * (1.0 + bound(i).0.abs());
-        let on_hi = |x: &[f64], i: usize| x[i] >= bound(i).1 - 1e-12 * (1.0 + bound(i).1.abs());
-        let mut x = vec![0.0; dim];
-        x[0] = eta0.clamp(opts.eta_min, opts.eta_max).ln();
+        let (lower, upper): (Vec<f64>, Vec<f64>) = (0..dim).map(bound).unzip();
+        let mut x0 = vec![0.0; dim];
+        x0[0] = eta0.clamp(opts.eta_min, opts.eta_max).ln();
+        let min = solver::minimise(self, x0, &lower, &upper, opts);
         let mut notes = Vec::new();
-        let mut iterations = 0;
-        let mut converged = false;
-        let mut lam = 1e-3;
-        let mut stalled = 0;
-        let mut ev = self.eval(&x, true);
-        for _ in 0..opts.max_iterations {
-            iterations += 1;
-            let mut active: Vec<bool> = (0..dim)
-                .map(|i| (on_lo(&x, i) && ev.grad[i] > 0.0) || (on_hi(&x, i) && ev.grad[i] < 0.0))
-                .collect();
-            let eta_ok =
-                active[0] || ev.d_eta.abs() <= opts.joint_kl_tolerance * self.epsilon.max(1.0);
-            let v_ok = (0..p)
-                .all(|j| active[1 + j] || ev.context_residual[j].abs() <= opts.feature_tolerance);
-            let nu_ok = self.beta == 0.0
-                || (0..k).all(|l| {
-                    active[1 + p + l] || ev.feature_residual[l].abs() <= opts.feature_tolerance
-                });
-            if eta_ok && v_ok && nu_ok {
-                converged = true;
-                break;
-            }
-            let h = ev
-                .hessian
-                .take()
-                .unwrap_or_else(|| DMatrix::identity(dim, dim));
-            let scale_all = (0..dim).map(|i| h[(i, i)]).fold(0.0, f64::max).max(1e-300);
-            let mut accepted = None;
-            for _ in 0..40 {
-                let mut solved = None;
-                for _ in 0..=dim {
-                    let free: Vec<usize> = (0..dim).filter(|&i| !active[i]).collect();
-                    let nf = free.len();
-                    let mut hd = DMatrix::zeros(nf, nf);
-                    let mut gf = DVector::zeros(nf);
-                    for (a, &i) in free.iter().enumerate() {
-                        gf[a] = ev.grad[i];
-                        for (b, &j) in free.iter().enumerate() {
-                            hd[(a, b)] = h[(i, j)];
-                        }
-                        hd[(a, a)] += lam * (h[(i, i)].max(0.0) + 1e-9 * scale_all);
-                    }
-                    let Some(ch) = hd.cholesky() else {
-                        break;
-                    };
-                    let step = ch.solve(&(-&gf));
-                    let mut grew = false;
-                    for (a, &i) in free.iter().enumerate() {
-                        if (on_lo(&x, i) && step[a] < 0.0) || (on_hi(&x, i) && step[a] > 0.0) {
-                            active[i] = true;
-                            grew = true;
-                        }
-                    }
-                    if !grew {
-                        solved = Some((free, step, gf));
-                        break;
-                    }
-                }
-                let Some((free, step, gf)) = solved else {
-                    lam *= 10.0;
-                    continue;
-                };
-                let mut xn = x.clone();
-                for (a, &i) in free.iter().enumerate() {
-                    let (lo, hi) = bound(i);
-                    xn[i] = (x[i] + step[a]).clamp(lo, hi);
-                }
-                let dx = DVector::from_iterator(free.len(), free.iter().map(|&i| xn[i] - x[i]));
-                let hf = DMatrix::from_fn(free.len(), free.len(), |a, b| h[(free[a], free[b])]);
-                let predicted = -(gf.dot(&dx) + 0.5 * dx.dot(&(&hf * &dx)));
-                let vn = self.value(&xn);
-                let actual = ev.value - vn;
-                let rho = if predicted > 0.0 {
-                    actual / predicted
-                } else {
-                    -1.0
-                };
-                if vn.is_finite()
-                    && actual >= -1e-14 * ev.value.abs()
-                    && (rho > 0.1 || predicted <= 1e-15 * ev.value.abs().max(1e-300))
-                {
-                    if rho > 0.75 {
-                        lam /= 4.0;
-                    } else if rho < 0.25 {
-                        lam *= 2.0;
-                    }
-                    accepted = Some(xn);
-                    break;
-                }
-                lam *= 8.0;
-            }
-            let Some(xn) = accepted else {
-                break;
-            };
-            let moved = xn
-                .iter()
-                .zip(&x)
-                .any(|(a, b)| (a - b).abs() > 1e-15 * (1.0 + b.abs()));
-            let previous = ev.value;
-            x = xn;
-            ev = self.eval(&x, true);
-            if !moved {
-                break;
-            }
-            if previous - ev.value <= 1e-13 * ev.value.abs().max(1e-3) {
-                stalled += 1;
-                if stalled >= 2 {
-                    converged = true;
-                    notes.push(format!(
-                        "stopped after {iterations} iterations: the dual value stalled (feature residual {:.1e}, context residual {:.1e})",
-                        ev.feature_residual.amax(),
-                        ev.context_residual.amax()
-                    ));
-                    break;
-                }
-            } else {
-                stalled = 0;
-            }
+        if let Some(ev) = &min.stalled {
+            notes.push(format!(
+                "stopped after {} iterations: the dual value stalled (feature residual {:.1e}, context residual {:.1e})",
+                min.iterations,
+                ev.feature_residual.amax(),
+                ev.context_residual.amax()
+            ));
         }
+        let mut x = min.x;
         let bound_hit = (1 + p..dim).any(|i| x[i].abs() >= opts.nu_bound * (1.0 - 1e-9));
         if bound_hit {
             notes.push(format!(
@@ -489,56 +377,82 @@ impl ContextualDual<'_> {
                 opts.nu_bound
             ));
         }
-        let mut status = if bound_hit {
-            SolverStatus::BoundHit
-        } else if converged {
-            SolverStatus::Converged
-        } else {
-            SolverStatus::MaxIterations
-        };
         let c = self.combined(&x[1..1 + p], &x[1 + p..]);
-        let mut eta = x[0].exp();
-        let mut w = weights_for(&c, eta);
-        let mut kl = kl_to_uniform(&w);
-        if kl > self.epsilon * (1.0 + 1e-9) {
-            // KL(w(η)) falls monotonically in η with (v, ν) fixed.
-            let (e, steps) = bisect_eta(&c, self.epsilon, opts.eta_min, eta * 2.0);
-            if converged || bound_hit {
-                notes.push(format!(
-                    "η polished by bisection (KL was {kl:.8}, ε = {})",
-                    self.epsilon
-                ));
-            } else {
-                notes.push(format!(
-                    "the solve stopped early with KL {kl:.6} > ε = {}; η re-solved by bisection with (v, ν) fixed",
-                    self.epsilon
-                ));
-                status = SolverStatus::Fallback;
-            }
-            iterations += steps;
-            eta = e;
-            w = weights_for(&c, eta);
-            kl = kl_to_uniform(&w);
-        }
-        x[0] = eta.ln();
+        let bounded = solver::bound_kl(
+            &c,
+            self.epsilon,
+            x[0].exp(),
+            (min.converged, bound_hit),
+            opts,
+            "(v, ν)",
+            &mut notes,
+        );
+        x[0] = bounded.eta.ln();
         let fin = self.eval(&x, false);
         ContextualSolution {
-            eta,
+            eta: bounded.eta,
             v: x[1..1 + p].to_vec(),
             nu: x[1 + p..].to_vec(),
-            weights: w,
-            kl,
+            weights: bounded.weights,
+            kl: bounded.kl,
             context_residual: fin.context_residual.amax(),
             feature_residual: if k > 0 {
                 fin.feature_residual.amax()
             } else {
                 0.0
             },
-            iterations,
-            status,
+            iterations: min.iterations + bounded.steps,
+            status: bounded.status,
             notes,
             value: fin.value,
         }
+    }
+}
+
+impl solver::Objective for ContextualDual<'_> {
+    type Cache = ();
+    type Eval = ContextualEval;
+
+    fn trial(&self, x: &[f64]) -> (f64, ()) {
+        (self.value(x), ())
+    }
+
+    fn evaluate(&self, x: &[f64], _: Option<()>) -> ContextualEval {
+        self.eval(x, true)
+    }
+
+    fn converged(&self, ev: &ContextualEval, held: &[bool], opts: &SolverOptions) -> bool {
+        let (p, k) = (self.p(), self.k());
+        let eta_ok = held[0] || ev.d_eta.abs() <= opts.joint_kl_tolerance * self.epsilon.max(1.0);
+        let v_ok =
+            (0..p).all(|j| held[1 + j] || ev.context_residual[j].abs() <= opts.feature_tolerance);
+        let nu_ok = self.beta == 0.0
+            || (0..k)
+                .all(|l| held[1 + p + l] || ev.feature_residual[l].abs() <= opts.feature_tolerance);
+        eta_ok && v_ok && nu_ok
+    }
+}
+
+impl solver::Evaluation for ContextualEval {
+    fn value(&self) -> f64 {
+        self.value
+    }
+    fn grad(&self) -> &DVector<f64> {
+        &self.grad
+    }
+    fn take_hessian(&mut self) -> Option<DMatrix<f64>> {
+        self.hessian.take()
+    }
+    fn weights(&self) -> &[f64] {
+        &self.weights
+    }
+    fn residual(&self) -> f64 {
+        self.feature_residual
+            .amax()
+            .max(self.context_residual.amax())
+    }
+    fn d_eta(&self) -> f64 {
+        self.d_eta
     }
 }
 

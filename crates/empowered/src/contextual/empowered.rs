@@ -5,10 +5,11 @@
 use std::sync::Arc;
 
 use nalgebra::DMatrix;
-use rand::seq::index::sample as sample_indices;
 use serde::{Deserialize, Serialize};
 
 use super::dual::{ContextualDual, OutcomeTerm};
+use super::features::draw_features;
+pub use super::features::{JointFeatureConfig, JointFeatures};
 use super::reps::{
     check_sigma0, check_tolerance, report_solution, solver_options, standardized_value_features,
 };
@@ -17,146 +18,12 @@ use super::{
     ContextualSearchAlgorithm, FeatureMap, FitRegularizer, LinearGaussianPolicy,
 };
 use crate::algorithm::UpdateReport;
+use crate::budget::{grid_nodes, Budget, Cost};
 use crate::dual::solve_reps;
-use crate::error::{check_finite, check_len, Error};
-use crate::outcome::{BoxRegion, Quadrature, QuadratureConfig, RbfFeatures};
+use crate::dual::REFINED_ITERATION_FACTOR;
+use crate::error::{check_len, Error};
+use crate::outcome::{refined_axis_len, BoxRegion, Quadrature, QuadratureConfig};
 use crate::reps::{check_epsilon, standardize};
-use crate::rng::{domain, stream};
-
-/// How the joint features φ_l(o, c) = φ^O_l(o)·κ_l(c) are chosen.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct JointFeatureConfig {
-    /// Number of centres k, drawn as (outcome, context) pairs of the batch (default 20).
-    pub count: usize,
-    /// Pinned features (then `count` is ignored); context widths are in context units.
-    pub pinned: Option<JointFeatures>,
-    /// Smallest outcome width, in quadrature cells (default 1).
-    pub min_width_cells: f64,
-    /// Smallest context width, in units of the batch's context standard deviation
-    /// (default 0.05).
-    pub min_context_width: f64,
-}
-
-impl Default for JointFeatureConfig {
-    fn default() -> Self {
-        JointFeatureConfig {
-            count: 20,
-            pinned: None,
-            min_width_cells: 1.0,
-            min_context_width: 0.05,
-        }
-    }
-}
-
-/// Joint outcome–context RBF features: φ_l(o, c) = φ^O_l(o) · κ_l(c) with
-/// κ_l(c) = exp(−Σ_j ((c_j − z_lj)/s_j)² / (2 u_l²)).
-///
-/// ```
-/// use empowered::contextual::JointFeatures;
-/// use empowered::RbfFeatures;
-/// let f = JointFeatures::new(
-///     RbfFeatures::new(vec![vec![0.0]], vec![1.0]).unwrap(),
-///     vec![vec![1.0, 2.0]], vec![0.5], vec![1.0, 1.0],
-/// ).unwrap();
-/// assert_eq!(f.context_factor(0, &[1.0, 2.0]), 1.0);
-/// assert!(f.context_factor(0, &[2.0, 2.0]) < 0.2);
-/// ```
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct JointFeatures {
-    /// The outcome RBFs φ^O (the thesis's features).
-    pub outcome: RbfFeatures,
-    /// Context centres z_l.
-    pub context_centers: Vec<Vec<f64>>,
-    /// Context widths u_l (in units of `context_scale`).
-    pub context_widths: Vec<f64>,
-    /// Per-coordinate context scale s_j.
-    pub context_scale: Vec<f64>,
-}
-
-impl JointFeatures {
-    /// Checks shapes, finiteness and positivity.
-    pub fn new(
-        outcome: RbfFeatures,
-        context_centers: Vec<Vec<f64>>,
-        context_widths: Vec<f64>,
-        context_scale: Vec<f64>,
-    ) -> Result<Self, Error> {
-        let f = JointFeatures {
-            outcome,
-            context_centers,
-            context_widths,
-            context_scale,
-        };
-        f.validate()?;
-        Ok(f)
-    }
-
-    fn validate(&self) -> Result<(), Error> {
-        let k = self.outcome.len();
-        check_len("context_centers", k, self.context_centers.len())?;
-        check_len("context_widths", k, self.context_widths.len())?;
-        let d = self.context_scale.len();
-        for (i, c) in self.context_centers.iter().enumerate() {
-            check_len(&format!("context centre {i}"), d, c.len())?;
-            check_finite(&format!("context centre {i}"), c)?;
-        }
-        for (name, v) in [
-            ("context_widths", &self.context_widths),
-            ("context_scale", &self.context_scale),
-        ] {
-            if let Some(i) = v.iter().position(|x| !(x.is_finite() && *x > 0.0)) {
-                return Err(Error::InvalidInput(format!(
-                    "{name}[{i}] is {}; it must be positive and finite",
-                    v[i]
-                )));
-            }
-        }
-        Ok(())
-    }
-
-    /// Number of features k.
-    pub fn len(&self) -> usize {
-        self.outcome.len()
-    }
-
-    /// Whether there are no features.
-    pub fn is_empty(&self) -> bool {
-        self.outcome.is_empty()
-    }
-
-    /// κ_l(c).
-    pub fn context_factor(&self, l: usize, c: &[f64]) -> f64 {
-        let z = &self.context_centers[l];
-        let u = self.context_widths[l];
-        let d2: f64 = c
-            .iter()
-            .zip(z)
-            .zip(&self.context_scale)
-            .map(|((a, b), s)| ((a - b) / s).powi(2))
-            .sum();
-        (-d2 / (2.0 * u * u)).exp()
-    }
-
-    /// κ (k×J) for the given contexts.
-    pub fn context_matrix(&self, contexts: &[Vec<f64>]) -> DMatrix<f64> {
-        DMatrix::from_fn(self.len(), contexts.len(), |l, j| {
-            self.context_factor(l, &contexts[j])
-        })
-    }
-
-    /// Φ (N×k) of outcome–context pairs.
-    pub fn matrix(&self, outcomes: &[Vec<f64>], contexts: &[Vec<f64>]) -> DMatrix<f64> {
-        let mut phi = self.outcome.matrix(outcomes);
-        for (i, c) in contexts.iter().enumerate() {
-            for l in 0..self.len() {
-                phi[(i, l)] *= self.context_factor(l, c);
-            }
-        }
-        phi
-    }
-}
 
 /// Hyper-parameters of contextual Empowered Skills.
 ///
@@ -190,6 +57,9 @@ pub struct ContextualEmpoweredConfig {
     pub value_features: ContextFeatures,
     /// The fit's regulariser.
     pub regularizer: FitRegularizer,
+    /// Memory and work limits, checked before an update allocates
+    /// ([`ContextualEmpoweredConfig::update_cost`]).
+    pub budget: Budget,
 }
 
 impl Default for ContextualEmpoweredConfig {
@@ -208,6 +78,7 @@ impl Default for ContextualEmpoweredConfig {
             feature_tolerance: 1e-5,
             value_features: ContextFeatures::Quadratic,
             regularizer: FitRegularizer::default(),
+            budget: Budget::default(),
         }
     }
 }
@@ -253,111 +124,134 @@ impl ContextualEmpoweredConfig {
             return Err(Error::param("max_iterations", 0.0, "must be at least 1"));
         }
         check_tolerance(self.feature_tolerance)?;
-        Ok(())
+        self.budget.validate()
     }
-}
 
-fn median(xs: &mut [f64]) -> f64 {
-    xs.sort_by(|a, b| a.total_cmp(b));
-    let n = xs.len();
-    if n % 2 == 1 {
-        xs[n / 2]
-    } else {
-        0.5 * (xs[n / 2 - 1] + xs[n / 2])
-    }
-}
-
-/// The thesis's centre rule (§4.2.2) on (outcome, context) pairs: k pairs drawn without
-/// replacement (duplicates merged), each width the median distance to the batch's points,
-/// in outcome space and, in units of the context standard deviation, in context space.
-fn draw_features(
-    outcomes: &[Vec<f64>],
-    contexts: &[Vec<f64>],
-    config: &JointFeatureConfig,
-    min_width: f64,
-    seed: u64,
-    iteration: usize,
-) -> Result<JointFeatures, Error> {
-    let n = outcomes.len();
-    let d = contexts[0].len();
-    let scale: Vec<f64> = (0..d)
-        .map(|j| {
-            let m = contexts.iter().map(|c| c[j]).sum::<f64>() / n as f64;
-            let sd = (contexts.iter().map(|c| (c[j] - m).powi(2)).sum::<f64>() / n as f64).sqrt();
-            if sd > 1e-12 * (1.0 + m.abs()) {
-                sd
-            } else {
-                1.0
-            }
-        })
-        .collect();
-    let mut rng = stream(seed, &[domain::TELL, iteration as u64]);
-    let picked = sample_indices(&mut rng, n, config.count.min(n));
-    let mut chosen: Vec<usize> = Vec::new();
-    for i in picked.iter() {
-        let same = |a: &[f64], b: &[f64]| {
-            a.iter()
-                .zip(b)
-                .all(|(x, y)| (x - y).abs() <= 1e-12 * (1.0 + x.abs()))
-        };
-        if !chosen
-            .iter()
-            .any(|&e| same(&outcomes[e], &outcomes[i]) && same(&contexts[e], &contexts[i]))
-        {
-            chosen.push(i);
-        }
-    }
-    let mut d2 = vec![0.0; n];
-    let mut centers = Vec::new();
-    let mut widths = Vec::new();
-    let mut ccenters = Vec::new();
-    let mut cwidths = Vec::new();
-    for &i in &chosen {
-        for (slot, o) in d2.iter_mut().zip(outcomes) {
-            *slot = o
-                .iter()
-                .zip(&outcomes[i])
-                .map(|(a, b)| (a - b).powi(2))
-                .sum();
-        }
-        widths.push(median(&mut d2).sqrt().max(min_width).max(1e-300));
-        for (slot, c) in d2.iter_mut().zip(contexts) {
-            *slot = c
-                .iter()
-                .zip(&contexts[i])
-                .zip(&scale)
-                .map(|((a, b), s)| ((a - b) / s).powi(2))
-                .sum();
-        }
-        cwidths.push(
-            median(&mut d2)
-                .sqrt()
-                .max(config.min_context_width)
-                .max(1e-300),
+    /// The estimated worst-case memory and work of one update with `n` samples (and as
+    /// many contexts) of dimension `d`, `p` value features, on a region of dimension
+    /// `region_dim`: Φ, the dense node features and their transpose, p̂ of every context
+    /// on the nodes, the Hessian of the (1 + p + k) multipliers, every solver iteration
+    /// (per-context Hessians on the node subset) and, if [`QuadratureConfig::refine`] is
+    /// on, the worst case of the re-solve on a refined grid, which runs while the coarse
+    /// grid's matrices are still held.
+    ///
+    /// ```
+    /// use empowered::contextual::ContextualEmpoweredConfig;
+    /// use empowered::Budget;
+    /// let cfg = ContextualEmpoweredConfig::default();
+    /// let cost = cfg.update_cost(2, 50, 30, 5).unwrap();
+    /// assert!(cfg.budget.check(&cost, &cfg.describe(2, 50, 30)).is_ok());
+    /// let huge = ContextualEmpoweredConfig { quadrature: empowered::QuadratureConfig { grid_points_per_dim: 4096, ..cfg.quadrature }, ..cfg.clone() };
+    /// let e = huge.budget.check(&huge.update_cost(2, 50, 30, 5).unwrap(), &huge.describe(2, 50, 30));
+    /// assert!(e.unwrap_err().to_string().contains("grid_points_per_dim = 4096"));
+    /// ```
+    pub fn update_cost(
+        &self,
+        region_dim: usize,
+        n: usize,
+        d: usize,
+        p: usize,
+    ) -> Result<Cost, Error> {
+        let m = if region_dim <= 3 {
+            grid_nodes(self.quadrature.grid_points_per_dim, region_dim)?
+        } else {
+            self.quadrature.sobol_points
+        } as f64;
+        let k = match &self.features.pinned {
+            Some(f) => f.len(),
+            None => self.features.count.min(n),
+        } as f64;
+        let (nf, df, pf) = (n as f64, d as f64, p as f64);
+        let dim = 1.0 + pf + k;
+        let sub = m.min(HESSIAN_NODES as f64);
+        let memory = Cost::words(
+            2.0 * nf * k
+                + 2.0 * m * k
+                + 2.0 * m * nf
+                + 3.0 * k * nf
+                + k * sub
+                + 4.0 * dim * dim
+                + nf * dim
+                + nf * pf
+                + nf * df
+                + 4.0 * df * df,
         );
-        centers.push(outcomes[i].clone());
-        ccenters.push(contexts[i].clone());
+        let iterations = self.max_iterations as f64 + 1.0;
+        let fit = nf * (df + pf) * (df + pf) + 2.0 * df * df * df;
+        let refined = if self.quadrature.refine && region_dim <= 3 {
+            let axis = refined_axis_len(self.quadrature.grid_points_per_dim, region_dim) as f64;
+            let m_r = axis.powi(region_dim as i32);
+            let sub_r = m_r.min(REFINED_HESSIAN_NODES as f64);
+            let iterations_r = (REFINED_ITERATION_FACTOR * self.max_iterations) as f64 + 1.0;
+            Cost::words(2.0 * m_r * k + 2.0 * m_r * nf + m_r + k * sub_r)
+                + Cost {
+                    bytes: 0.0,
+                    flops: iterations_r * contextual_iteration_flops(m_r, sub_r, k, nf, pf),
+                }
+        } else {
+            Cost::default()
+        };
+        Ok(memory
+            + refined
+            + Cost {
+                bytes: 0.0,
+                flops: iterations * contextual_iteration_flops(m, sub, k, nf, pf) + fit,
+            })
     }
-    JointFeatures::new(RbfFeatures::new(centers, widths)?, ccenters, cwidths, scale)
+
+    /// Names the parameters that set the size of an update, for [`Budget::check`].
+    pub fn describe(&self, region_dim: usize, n: usize, d: usize) -> String {
+        let k = match &self.features.pinned {
+            Some(f) => format!("{} pinned features", f.len()),
+            None => format!("features.count = {}", self.features.count),
+        };
+        let nodes = if region_dim <= 3 {
+            format!(
+                "grid_points_per_dim = {} in {region_dim} dimension(s)",
+                self.quadrature.grid_points_per_dim
+            )
+        } else {
+            format!("sobol_points = {}", self.quadrature.sobol_points)
+        };
+        format!("{nodes} with {k} (and {n} contexts and samples of dimension {d})")
+    }
+}
+
+/// The work of one contextual solver iteration on `m` nodes (a Hessian subset of `sub`
+/// per context), `k` features, `n` contexts and `p` value features: up to 3 evaluations
+/// of the M×k·k×J logits and moments products and the exponentials over the nodes of
+/// every context, the per-context Hessians, the sample part of the Hessian and the
+/// Newton solve.
+fn contextual_iteration_flops(m: f64, sub: f64, k: f64, n: f64, p: f64) -> f64 {
+    let dim = 1.0 + p + k;
+    3.0 * (4.0 * m * k * n + 30.0 * m * n + m * k + 4.0 * n * (k + p))
+        + 2.0 * sub * k * k * n
+        + n * dim * dim
+        + dim * dim * dim
 }
 
 /// About this many nodes per context estimate the outcome part of the dual's Hessian.
 const HESSIAN_NODES: usize = 256;
 
+/// The same on a grid refined around the outcomes (a re-solve,
+/// [`crate::QuadratureConfig::refine`]): p̂_j then spreads over many fine nodes, and the
+/// coarse grid's 256 slowed the Newton steps.
+pub(crate) const REFINED_HESSIAN_NODES: usize = 1024;
+
 /// The nodes of a coarser grid (every s-th value of each coordinate, the smallest common s
-/// leaving at most [`HESSIAN_NODES`]) for a tensor grid, the first [`HESSIAN_NODES`] points
-/// of the Sobol sequence (a low-discrepancy prefix) otherwise; `None` when all nodes fit.
-fn hessian_subset(d: usize, quad: &QuadratureConfig, m: usize) -> Option<Vec<usize>> {
-    if m <= HESSIAN_NODES {
+/// leaving at most `max`) for a tensor grid of `shape`, the first `max` points of the
+/// Sobol sequence (a low-discrepancy prefix) otherwise; `None` when all `m` nodes fit.
+fn hessian_subset(shape: Option<&[usize]>, m: usize, max: usize) -> Option<Vec<usize>> {
+    if m <= max {
         return None;
     }
-    if d > 3 {
-        return Some((0..HESSIAN_NODES).collect());
-    }
-    let n = quad.grid_points_per_dim;
-    let s = (1..=n).find(|&s| n.div_ceil(s).pow(d as u32) <= HESSIAN_NODES)?;
+    let Some(sizes) = shape else {
+        return Some((0..max).collect());
+    };
+    let count = |s: usize| sizes.iter().map(|n| n.div_ceil(s)).product::<usize>();
+    let s = (1..=m).find(|&s| count(s) <= max)?;
     let mut nodes = vec![0usize];
-    for _ in 0..d {
+    for &n in sizes {
         nodes = nodes
             .iter()
             .flat_map(|&base| (0..n).step_by(s).map(move |t| base * n + t))
@@ -439,6 +333,11 @@ pub fn contextual_empowered_update_with(
         .collect();
     let (r, s) = standardize(batch.rewards);
     let (psi, dropped) = standardized_value_features(value_features, batch.contexts);
+    let (n, d) = (batch.thetas.len(), policy.dim());
+    config.budget.check(
+        &config.update_cost(region.dim(), n, d, psi.ncols())?,
+        &config.describe(region.dim(), n, d),
+    )?;
     let quad = Quadrature::for_region(region, &config.quadrature, iteration as u32);
     let cell = quad.resolution.iter().cloned().fold(0.0, f64::max);
     let features = match &config.features.pinned {
@@ -468,7 +367,7 @@ pub fn contextual_empowered_update_with(
     let nodes = quad.feature_matrix(&features.outcome);
     let log_w = vec![quad.log_weight; nodes.nrows()];
     let kappa = features.context_matrix(batch.contexts);
-    let hessian_nodes = hessian_subset(region.dim(), &config.quadrature, nodes.nrows());
+    let hessian_nodes = hessian_subset(quad.grid_shape().as_deref(), nodes.nrows(), HESSIAN_NODES);
     let opts = solver_options(
         config.max_iterations,
         config.nu_bound,

@@ -10,183 +10,18 @@
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
-use crate::algorithm::{sample_population, Batch, SearchAlgorithm, SolverStatus, UpdateReport};
-use crate::budget::{describe, update_cost, Budget};
-use crate::dual::{solve_reps, EmpoweredDual, NodeFeatures, SolverOptions};
+use crate::algorithm::{Batch, GaussianSearch, SearchAlgorithm, SolverStatus, UpdateReport};
+use crate::budget::CostModel;
+use crate::dual::{solve_reps, DualSolution, EmpoweredDual, NodeFeatures, SolverOptions};
 use crate::error::{check_finite, check_len, Error};
-use crate::gaussian::{CovarianceFloor, Gaussian};
-use crate::outcome::{OutcomeSpace, Quadrature, QuadratureConfig, RbfFeatures};
-use crate::reps::{check_epsilon, check_population, refit, standardize};
+use crate::gaussian::Gaussian;
+use crate::outcome::{OutcomeSpace, Quadrature, RbfFeatures};
+use crate::reps::{refit, standardize};
 use crate::rng::{domain, stream};
 
-/// How the RBF features are chosen.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct FeatureConfig {
-    /// Number of centres k drawn from the iteration's outcomes (default 20, thesis 4.2.2).
-    pub count: usize,
-    /// Pinned centres (then `count` is ignored).
-    pub centers: Option<Vec<Vec<f64>>>,
-    /// Pinned widths w_i, one per pinned centre; without them the median rule is used.
-    pub widths: Option<Vec<f64>>,
-    /// Smallest width, as a multiple of the quadrature's cell size (default 1), so that
-    /// the grid resolves every feature even when outcomes collapse.
-    pub min_width_cells: f64,
-}
+mod config;
 
-impl Default for FeatureConfig {
-    fn default() -> Self {
-        FeatureConfig {
-            count: 20,
-            centers: None,
-            widths: None,
-            min_width_cells: 1.0,
-        }
-    }
-}
-
-/// Feature matching: exact (the thesis algorithm) or an opt-in ℓ2 relaxation.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "snake_case", deny_unknown_fields)]
-pub enum Matching {
-    /// Exact matching Σ w̃_i φ(o_i) = E_p̂\[φ\] (thesis).
-    #[default]
-    Exact,
-    /// Adds β'·λ/2·‖ν‖² to the dual: soft constraints with penalty 1/λ.
-    L2 {
-        /// The relaxation strength λ > 0.
-        lambda: f64,
-    },
-}
-
-impl Matching {
-    fn label(&self) -> String {
-        match self {
-            Matching::Exact => "exact".into(),
-            Matching::L2 { lambda } => format!("l2({lambda})"),
-        }
-    }
-}
-
-/// Hyper-parameters of Empowered Skills.
-///
-/// ```
-/// use empowered::EmpoweredConfig;
-/// let c: EmpoweredConfig = serde_json::from_str(r#"{"beta": 2.0, "epsilon": 0.5}"#).unwrap();
-/// assert_eq!(c.features.count, 20);
-/// assert_eq!(c.quadrature.grid_points_per_dim, 64);
-/// c.validate().unwrap();
-/// ```
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct EmpoweredConfig {
-    /// KL bound ε (> 0).
-    pub epsilon: f64,
-    /// Outcome-entropy weight β (≥ 0), in reward units. β = 0 is exactly REPS.
-    pub beta: f64,
-    /// Samples per iteration N (≥ 2).
-    pub population_size: usize,
-    /// Seed of the sampling and centre-drawing streams.
-    pub seed: u64,
-    /// RBF features.
-    pub features: FeatureConfig,
-    /// Quadrature of the outcome integral.
-    pub quadrature: QuadratureConfig,
-    /// Exact or relaxed matching.
-    pub matching: Matching,
-    /// Bound on |ν| with μ = β'ν in standardised units (default 1e6).
-    ///
-    /// Exact matching of a batch whose weights concentrate on a few samples (small β, or
-    /// late in a run) asks p̂ to be as concentrated as those samples, which takes |ν| of
-    /// 10⁴–10⁶. The earlier default 1000 cut such duals off: on the reaching task at
-    /// β = 100, 62 % of updates ended at the bound and the outcome entropy was capped
-    /// (−11.4 nats over 2 trials, against −5.7 with 1e5 and −3.2 with 1e6, where 67 % of
-    /// the updates converge and 5 % still end at the bound).
-    pub nu_bound: f64,
-    /// Dual-solver iteration limit.
-    pub max_iterations: usize,
-    /// Covariance floor of the fit.
-    pub covariance_floor: CovarianceFloor,
-    /// Memory and work limits, checked before an update allocates.
-    pub budget: Budget,
-}
-
-impl Default for EmpoweredConfig {
-    fn default() -> Self {
-        EmpoweredConfig {
-            epsilon: 0.5,
-            beta: 1.0,
-            population_size: 50,
-            seed: 0,
-            features: FeatureConfig::default(),
-            quadrature: QuadratureConfig::default(),
-            matching: Matching::Exact,
-            nu_bound: 1e6,
-            max_iterations: 100,
-            covariance_floor: CovarianceFloor::default(),
-            budget: Budget::default(),
-        }
-    }
-}
-
-impl EmpoweredConfig {
-    /// Checks every field's range.
-    pub fn validate(&self) -> Result<(), Error> {
-        check_epsilon(self.epsilon)?;
-        if !(self.beta.is_finite() && self.beta >= 0.0) {
-            return Err(Error::param(
-                "beta",
-                self.beta,
-                "must be a finite number ≥ 0",
-            ));
-        }
-        check_population(self.population_size)?;
-        self.quadrature.validate()?;
-        self.covariance_floor.validate()?;
-        if self.features.count == 0 && self.features.centers.is_none() {
-            return Err(Error::param(
-                "features.count",
-                0.0,
-                "at least one RBF feature is needed",
-            ));
-        }
-        if let Some(c) = &self.features.centers {
-            if c.is_empty() {
-                return Err(Error::InvalidInput("features.centers is empty".into()));
-            }
-            if let Some(w) = &self.features.widths {
-                RbfFeatures::new(c.clone(), w.clone())?;
-            }
-        } else if self.features.widths.is_some() {
-            return Err(Error::InvalidInput(
-                "features.widths needs features.centers: pin both, or neither".into(),
-            ));
-        }
-        if !(self.features.min_width_cells.is_finite() && self.features.min_width_cells >= 0.0) {
-            return Err(Error::param(
-                "features.min_width_cells",
-                self.features.min_width_cells,
-                "must be ≥ 0",
-            ));
-        }
-        if let Matching::L2 { lambda } = self.matching {
-            if !(lambda.is_finite() && lambda > 0.0) {
-                return Err(Error::param(
-                    "matching.l2.lambda",
-                    lambda,
-                    "must be a finite number > 0",
-                ));
-            }
-        }
-        if !(self.nu_bound.is_finite() && self.nu_bound > 0.0) {
-            return Err(Error::param("nu_bound", self.nu_bound, "must be > 0"));
-        }
-        if self.max_iterations == 0 {
-            return Err(Error::param("max_iterations", 0.0, "must be at least 1"));
-        }
-        self.budget.validate()
-    }
-}
+pub use config::{EmpoweredConfig, FeatureConfig, Matching};
 
 /// The feature matrices of one update: Φ (N×k), the node features (M nodes), ln w (M),
 /// and what was clamped.
@@ -317,31 +152,9 @@ fn setup_features(
     }
 }
 
-/// A refined grid has at most about this many times the coarse grid's nodes: each of its
-/// d axes gets at most n·(4^(1/d) − 1) fine cells (n = the coarse points per dimension).
-pub(crate) const REFINED_NODE_FACTOR: f64 = 4.0;
-
-/// The most fine cells one axis of a refined d-dimensional grid gets.
-pub(crate) fn refined_axis_cap(n: usize, dim: usize) -> usize {
-    ((REFINED_NODE_FACTOR.powf(1.0 / dim as f64) - 1.0) * n as f64).floor() as usize
-}
-
-/// The refined solve's Hessian uses up to this many nodes: exactly every node of a refined
-/// 2-D grid of the default size, a sub-lattice of a refined 3-D grid.
-pub(crate) const REFINED_HESSIAN_NODES: usize = 1 << 15;
-
-/// The refined solve's iteration limit, as a multiple of [`EmpoweredConfig::max_iterations`].
-/// It starts cold (ν = 0; the coarse solution, at its bound, is a worse start) and has to
-/// travel to |ν| of 10⁴–10⁶.
-pub(crate) const REFINED_ITERATION_FACTOR: usize = 3;
-
-/// The dual solved again on the grid refined around the outcomes, when the coarse grid's
-/// solve did not converge; `None` when there is no grid to refine.
-///
-/// Along each dimension j, the range where the reweighted outcomes lie (their weighted
-/// mean ± 4 weighted standard deviations, within their range) is split into cells of at
-/// most a quarter of that standard deviation and an eighth of a coarse cell, between 8
-/// and [`refined_axis_cap`] of them.
+/// The dual solved again on the grid refined around the outcomes
+/// ([`Quadrature::refined_around`]), when the coarse grid's solve did not converge;
+/// `None` when there is no grid to refine.
 ///
 /// On the reaching and table-tennis reproductions at the smallest β, half or more of the
 /// coarse solves ended at the ν bound or at the iteration limit: the reweighted outcomes
@@ -349,53 +162,28 @@ pub(crate) const REFINED_ITERATION_FACTOR: usize = 3;
 /// (the statuses are in the reproductions' table notes and `ARCHITECTURE.md`).
 ///
 /// The refined solve estimates the outcome part of the Hessian on up to
-/// [`REFINED_HESSIAN_NODES`] nodes (exactly, on a refined 2-D grid) rather than the
+/// [`crate::dual::REFINED_HESSIAN_NODES`] nodes (exactly, on a refined 2-D grid) rather than the
 /// coarse solve's 1024: once p̂ spreads over many fine nodes a small subset slows the
 /// Newton steps to a crawl. The refined solution replaces the coarse one if it converged,
 /// or ended no worse; [`UpdateReport::quadrature_refined`] records that it did.
 fn solve_refined(
     setup: &FeatureSetup,
-    coarse: &crate::dual::DualSolution,
+    coarse: &DualSolution,
     r: &[f64],
     beta_s: f64,
     config: &EmpoweredConfig,
     opts: &SolverOptions,
-) -> Option<crate::dual::DualSolution> {
+) -> Option<DualSolution> {
     let (quad, inside) = setup.quadrature.as_ref()?;
     let features = setup.features.as_ref()?;
-    let dim = features.dim();
-    if !(1..=3).contains(&dim) || inside.is_empty() {
+    if !(1..=3).contains(&features.dim()) {
         return None;
     }
-    let n = config.quadrature.grid_points_per_dim;
-    let w = &coarse.weights;
-    let mut intervals = Vec::with_capacity(dim);
-    let mut fine = Vec::with_capacity(dim);
-    for j in 0..dim {
-        let (lo, hi) = inside
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), o| {
-                (a.min(o[j]), b.max(o[j]))
-            });
-        let mean: f64 = inside.iter().zip(w).map(|(o, w)| w * o[j]).sum();
-        let sd = inside
-            .iter()
-            .zip(w)
-            .map(|(o, w)| w * (o[j] - mean).powi(2))
-            .sum::<f64>()
-            .sqrt();
-        let (lo, hi) = (lo.max(mean - 4.0 * sd), hi.min(mean + 4.0 * sd));
-        let target = (0.25 * sd).min(quad.resolution[j] / 8.0);
-        let want = if target > 0.0 {
-            ((hi - lo) / target).ceil()
-        } else {
-            8.0
-        };
-        let cap = refined_axis_cap(n, dim).max(8) as f64;
-        fine.push(want.clamp(8.0, cap) as usize);
-        intervals.push((lo, hi));
-    }
-    let refined = quad.refined(&intervals, &fine)?;
+    let refined = quad.refined_around(
+        inside,
+        &coarse.weights,
+        config.quadrature.grid_points_per_dim,
+    )?;
     let nodes = refined.node_features(features);
     let log_w = refined.node_log_weights();
     let dual = EmpoweredDual {
@@ -407,38 +195,33 @@ fn solve_refined(
         epsilon: config.epsilon,
         l2: opts.l2,
     };
-    let exact = SolverOptions {
-        hessian_nodes: REFINED_HESSIAN_NODES,
-        max_iterations: REFINED_ITERATION_FACTOR * opts.max_iterations,
-        ..*opts
-    };
-    let mut sol = dual.solve(coarse.eta, &exact);
-    let rank = |s: SolverStatus| match s {
-        SolverStatus::Converged => 0,
-        SolverStatus::MaxIterations => 1,
-        SolverStatus::BoundHit => 2,
-        _ => 3,
-    };
-    if rank(sol.status) > rank(coarse.status) {
+    let mut sol = dual.solve(coarse.eta, &opts.refined());
+    // Statuses order from the best outcome to the worst.
+    if sol.status > coarse.status {
         return None;
     }
-    sol.notes.insert(
-        0,
-        format!(
-            "the dual ended {:?} on the {}-node grid and was solved again on a grid refined around the outcomes ({} nodes, smallest cell {})",
-            coarse.status,
-            quad.len(),
-            refined.len(),
-            refined
-                .resolution
-                .iter()
-                .map(|c| format!("{c:.2e}"))
-                .collect::<Vec<_>>()
-                .join(" × ")
-        ),
-    );
+    sol.notes
+        .insert(0, refined_note(coarse.status, quad.len(), &refined));
     sol.iterations += coarse.iterations;
     Some(sol)
+}
+
+/// The report's note on a refined re-solve.
+pub(crate) fn refined_note(
+    coarse: SolverStatus,
+    coarse_nodes: usize,
+    refined: &Quadrature,
+) -> String {
+    format!(
+        "the dual ended {coarse} on the {coarse_nodes}-node grid and was solved again on a grid refined around the outcomes ({} nodes, smallest cell {})",
+        refined.len(),
+        refined
+            .resolution
+            .iter()
+            .map(|c| format!("{c:.2e}"))
+            .collect::<Vec<_>>()
+            .join(" × ")
+    )
 }
 
 /// The result of [`empowered_update`]: the new distribution, the report, and the RBF
@@ -495,8 +278,8 @@ pub fn empowered_update_with_reference(
     }
     let (n, d) = (batch.thetas.len(), dist.dim());
     config.budget.check(
-        &update_cost(space, config, n, d)?,
-        &describe(space, config, n, d),
+        &config.update_cost(space, n, d)?,
+        &config.describe(space, n, d),
     )?;
     let (r, s) = standardize(batch.rewards);
     let opts = SolverOptions {
@@ -604,9 +387,8 @@ pub fn empowered_update_with_reference(
 pub struct EmpoweredSkills {
     config: EmpoweredConfig,
     space: OutcomeSpace,
-    dist: Gaussian,
-    reference: Gaussian,
-    iteration: usize,
+    #[serde(flatten)]
+    state: GaussianSearch,
     last_features: Option<RbfFeatures>,
 }
 
@@ -629,15 +411,13 @@ impl EmpoweredSkills {
         }
         let (n, d) = (config.population_size, initial.dim());
         config.budget.check(
-            &update_cost(&space, &config, n, d)?,
-            &describe(&space, &config, n, d),
+            &config.update_cost(&space, n, d)?,
+            &config.describe(&space, n, d),
         )?;
         Ok(EmpoweredSkills {
             config,
             space,
-            reference: initial.clone(),
-            dist: initial,
-            iteration: 0,
+            state: GaussianSearch::new(initial),
             last_features: None,
         })
     }
@@ -663,37 +443,32 @@ impl SearchAlgorithm for EmpoweredSkills {
         "empowered"
     }
     fn dim(&self) -> usize {
-        self.dist.dim()
+        self.state.dim()
     }
     fn population_size(&self) -> usize {
         self.config.population_size
     }
     fn iteration(&self) -> usize {
-        self.iteration
+        self.state.iteration()
     }
     fn distribution(&self) -> &Gaussian {
-        &self.dist
+        self.state.distribution()
     }
     fn ask(&mut self) -> Vec<Vec<f64>> {
-        sample_population(
-            &self.dist,
-            self.config.population_size,
-            self.config.seed,
-            self.iteration,
-        )
+        self.state
+            .ask(self.config.population_size, self.config.seed)
     }
     fn tell(&mut self, batch: &Batch<'_>) -> Result<UpdateReport, Error> {
         let up = empowered_update_with_reference(
-            &self.dist,
-            &self.reference,
+            self.state.distribution(),
+            self.state.reference(),
             batch,
             &self.config,
             &self.space,
-            self.iteration,
+            self.state.iteration(),
         )?;
-        self.dist = up.distribution;
+        self.state.advance(Some(up.distribution));
         self.last_features = up.features;
-        self.iteration += 1;
         Ok(up.report)
     }
 }
