@@ -20,7 +20,7 @@ use super::{
 use crate::algorithm::UpdateReport;
 use crate::budget::{grid_nodes, Budget, Cost};
 use crate::dual::solve_reps;
-use crate::dual::{SolverOptions, REFINED_ITERATION_FACTOR};
+use crate::dual::{grid_lattice, SolverOptions, REFINED_ITERATION_FACTOR};
 use crate::empowered::refined_note;
 use crate::error::{check_len, Error};
 use crate::outcome::{refined_axis_len, BoxRegion, Quadrature, QuadratureConfig};
@@ -255,16 +255,7 @@ fn hessian_subset(shape: Option<&[usize]>, m: usize, max: usize) -> Option<Vec<u
     let Some(sizes) = shape else {
         return Some((0..max).collect());
     };
-    let count = |s: usize| sizes.iter().map(|n| n.div_ceil(s)).product::<usize>();
-    let s = (1..=m).find(|&s| count(s) <= max)?;
-    let mut nodes = vec![0usize];
-    for &n in sizes {
-        nodes = nodes
-            .iter()
-            .flat_map(|&base| (0..n).step_by(s).map(move |t| base * n + t))
-            .collect();
-    }
-    Some(nodes)
+    Some(grid_lattice(sizes, max))
 }
 
 /// The contextual dual solved again on the grid refined around the outcomes

@@ -79,16 +79,7 @@ impl NodeFeatures {
             return None;
         };
         let sizes: Vec<usize> = factors.iter().map(DMatrix::ncols).collect();
-        let count = |s: usize| sizes.iter().map(|n| n.div_ceil(s)).product::<usize>();
-        let s = (1..).find(|&s| count(s) <= max.max(1))?;
-        let mut nodes = vec![0usize];
-        for &n in &sizes {
-            nodes = nodes
-                .iter()
-                .flat_map(|&base| (0..n).step_by(s).map(move |t| base * n + t))
-                .collect();
-        }
-        Some(nodes)
+        Some(grid_lattice(&sizes, max))
     }
 
     /// The dense Gᵀ (k×M), materialised for a grid.
@@ -274,6 +265,27 @@ impl NodeFeatures {
             }
         }
     }
+}
+
+/// The node indices of the coarser grid that keeps every s-th value of each coordinate of
+/// a grid with `sizes` values per coordinate (node index Σ_j t_j·Π_{l>j} n_l), with the
+/// smallest common s that leaves at most `max` nodes. A common stride per coordinate,
+/// not over the flat index: a flat stride aliases (on a 64³ grid a stride of 256 sampled
+/// one value of the fastest coordinate).
+pub(crate) fn grid_lattice(sizes: &[usize], max: usize) -> Vec<usize> {
+    let count = |s: usize| sizes.iter().map(|n| n.div_ceil(s)).product::<usize>();
+    let largest = sizes.iter().copied().max().unwrap_or(1).max(1);
+    let s = (1..=largest)
+        .find(|&s| count(s) <= max.max(1))
+        .unwrap_or(largest);
+    let mut nodes = vec![0usize];
+    for &n in sizes {
+        nodes = nodes
+            .iter()
+            .flat_map(|&base| (0..n).step_by(s).map(move |t| base * n + t))
+            .collect();
+    }
+    nodes
 }
 
 /// Column t (length k) of a k×n factor matrix.

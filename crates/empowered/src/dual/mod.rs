@@ -30,6 +30,7 @@ mod reps;
 pub(crate) mod solver;
 
 pub use empowered::{DualEval, EmpoweredDual};
+pub(crate) use features::grid_lattice;
 pub use features::NodeFeatures;
 pub(crate) use reps::{bisect_eta, weights_for};
 pub use reps::{reps_dual, solve_reps};
