@@ -6,7 +6,7 @@ use rand::seq::index::sample as sample_indices;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{check_finite, check_len, Error};
-use crate::outcome::RbfFeatures;
+use crate::outcome::{median, RbfFeatures};
 use crate::rng::{domain, stream};
 
 /// How the joint features φ_l(o, c) = φ^O_l(o)·κ_l(c) are chosen.
@@ -141,16 +141,6 @@ impl JointFeatures {
             }
         }
         phi
-    }
-}
-
-fn median(xs: &mut [f64]) -> f64 {
-    xs.sort_by(|a, b| a.total_cmp(b));
-    let n = xs.len();
-    if n % 2 == 1 {
-        xs[n / 2]
-    } else {
-        0.5 * (xs[n / 2 - 1] + xs[n / 2])
     }
 }
 

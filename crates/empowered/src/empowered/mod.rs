@@ -15,7 +15,7 @@ use crate::budget::CostModel;
 use crate::dual::{solve_reps, DualSolution, EmpoweredDual, NodeFeatures, SolverOptions};
 use crate::error::{check_finite, check_len, Error};
 use crate::gaussian::Gaussian;
-use crate::outcome::{OutcomeSpace, Quadrature, RbfFeatures};
+use crate::outcome::{median, OutcomeSpace, Quadrature, RbfFeatures};
 use crate::reps::{refit, standardize};
 use crate::rng::{domain, stream};
 
@@ -70,14 +70,10 @@ fn setup_features(
                                 .iter()
                                 .map(|o| o.iter().zip(ci).map(|(a, b)| (a - b).powi(2)).sum())
                                 .collect();
-                            d2.sort_by(|a, b| a.total_cmp(b));
-                            let n = d2.len();
-                            let med = if n % 2 == 1 {
-                                d2[n / 2]
-                            } else {
-                                0.5 * (d2[n / 2 - 1] + d2[n / 2])
-                            };
-                            med.sqrt().max(min_width).max(crate::outcome::WIDTH_RANGE.0)
+                            median(&mut d2)
+                                .sqrt()
+                                .max(min_width)
+                                .max(crate::outcome::WIDTH_RANGE.0)
                         })
                         .collect();
                     RbfFeatures::new(c.clone(), widths)?
