@@ -67,6 +67,14 @@ pub(crate) fn check_epsilon(epsilon: f64) -> Result<(), Error> {
     Ok(())
 }
 
+/// The outcome-entropy weight β of both Empowered Skills updates: finite and ≥ 0.
+pub(crate) fn check_beta(beta: f64) -> Result<(), Error> {
+    if !(beta.is_finite() && beta >= 0.0) {
+        return Err(Error::param("beta", beta, "must be a finite number ≥ 0"));
+    }
+    Ok(())
+}
+
 pub(crate) fn check_population(n: usize) -> Result<(), Error> {
     if n < 2 {
         return Err(Error::param(

@@ -24,7 +24,7 @@ use crate::dual::{grid_lattice, SolverOptions, REFINED_ITERATION_FACTOR};
 use crate::empowered::refined_note;
 use crate::error::{check_len, Error};
 use crate::outcome::{refined_axis_len, BoxRegion, Quadrature, QuadratureConfig};
-use crate::reps::{check_epsilon, standardize};
+use crate::reps::{check_beta, check_epsilon, standardize};
 
 /// Hyper-parameters of contextual Empowered Skills.
 ///
@@ -94,13 +94,7 @@ impl ContextualEmpoweredConfig {
     /// Checks every field's range.
     pub fn validate(&self) -> Result<(), Error> {
         check_epsilon(self.epsilon)?;
-        if !(self.beta.is_finite() && self.beta >= 0.0) {
-            return Err(Error::param(
-                "beta",
-                self.beta,
-                "must be a finite number ≥ 0",
-            ));
-        }
+        check_beta(self.beta)?;
         self.quadrature.validate()?;
         self.regularizer.validate()?;
         if self.features.count == 0 && self.features.pinned.is_none() {

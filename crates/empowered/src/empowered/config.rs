@@ -7,7 +7,7 @@ use crate::dual::{REFINED_HESSIAN_NODES, REFINED_ITERATION_FACTOR};
 use crate::error::Error;
 use crate::gaussian::CovarianceFloor;
 use crate::outcome::{refined_axis_len, OutcomeSpace, QuadratureConfig, RbfFeatures};
-use crate::reps::{check_epsilon, check_population};
+use crate::reps::{check_beta, check_epsilon, check_population};
 
 /// How the RBF features are chosen.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -123,13 +123,7 @@ impl EmpoweredConfig {
     /// Checks every field's range.
     pub fn validate(&self) -> Result<(), Error> {
         check_epsilon(self.epsilon)?;
-        if !(self.beta.is_finite() && self.beta >= 0.0) {
-            return Err(Error::param(
-                "beta",
-                self.beta,
-                "must be a finite number ≥ 0",
-            ));
-        }
+        check_beta(self.beta)?;
         check_population(self.population_size)?;
         self.quadrature.validate()?;
         self.covariance_floor.validate()?;
