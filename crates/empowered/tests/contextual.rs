@@ -172,6 +172,12 @@ fn beta_zero_gives_contextual_reps() {
         beta: 0.0,
         feature_tolerance: tol,
         max_iterations: 500,
+        // The worst case of 500 iterations, their continuation and the refined re-solve
+        // is above the default work budget; this batch needs a fraction of it.
+        budget: empowered::Budget {
+            max_work_flops: 1e12,
+            ..empowered::Budget::default()
+        },
         ..ContextualEmpoweredConfig::default()
     };
     let batch = ContextualBatch::with_outcomes(&contexts, &thetas, &rewards, &outcomes);

@@ -345,8 +345,17 @@ impl ContextualDual<'_> {
     /// Levenberg–Marquardt-damped Newton method, then checks KL ≤ ε and, if needed,
     /// re-solves η by bisection with (v, ν) fixed.
     pub fn solve(&self, eta0: f64, opts: &SolverOptions) -> ContextualSolution {
+        let mut x0 = vec![0.0; self.len()];
+        x0[0] = eta0.clamp(opts.eta_min, opts.eta_max).ln();
+        self.solve_from(x0, opts)
+    }
+
+    /// [`ContextualDual::solve`] from x₀ = (ln η, v, ν) (projected onto the bounds), e.g.
+    /// the end of an earlier solve that ran out of iterations.
+    pub fn solve_from(&self, x0: Vec<f64>, opts: &SolverOptions) -> ContextualSolution {
         let (p, k) = (self.p(), self.k());
         let dim = 1 + p + k;
+        assert_eq!(x0.len(), dim, "x0 must have length 1 + p + k");
         let bound = |i: usize| -> (f64, f64) {
             if i == 0 {
                 (opts.eta_min.ln(), opts.eta_max.ln())
@@ -357,8 +366,6 @@ impl ContextualDual<'_> {
             }
         };
         let (lower, upper): (Vec<f64>, Vec<f64>) = (0..dim).map(bound).unzip();
-        let mut x0 = vec![0.0; dim];
-        x0[0] = eta0.clamp(opts.eta_min, opts.eta_max).ln();
         let min = solver::minimise(self, x0, &lower, &upper, opts);
         let mut notes = Vec::new();
         if let Some(ev) = &min.stalled {
@@ -555,6 +562,31 @@ mod tests {
         }
         let eig = he.symmetric_eigen().eigenvalues;
         assert!(eig.iter().all(|&e| e > -1e-10), "{eig}");
+    }
+
+    #[test]
+    fn a_solve_cut_short_is_finished_from_where_it_stopped() {
+        let p = problem();
+        let dual = dual_of(&p);
+        let opts = SolverOptions::default();
+        let full = dual.solve(1.0, &opts);
+        assert_eq!(full.status, SolverStatus::Converged, "{:?}", full.notes);
+        let short = dual.solve(
+            1.0,
+            &SolverOptions {
+                max_iterations: 2,
+                ..opts
+            },
+        );
+        assert_ne!(short.status, SolverStatus::Converged);
+        let mut x0 = vec![short.eta.ln()];
+        x0.extend(&short.v);
+        x0.extend(&short.nu);
+        let warm = dual.solve_from(x0, &opts);
+        assert_eq!(warm.status, SolverStatus::Converged, "{:?}", warm.notes);
+        for (a, b) in warm.weights.iter().zip(&full.weights) {
+            assert!((a - b).abs() < 1e-6, "{a} vs {b}");
+        }
     }
 
     #[test]

@@ -17,7 +17,7 @@ use super::{
     fit_conditional, reference_from_chol, report_fit, ContextFeatures, ContextualBatch,
     ContextualSearchAlgorithm, FeatureMap, FitRegularizer, LinearGaussianPolicy,
 };
-use crate::algorithm::UpdateReport;
+use crate::algorithm::{SolverStatus, UpdateReport};
 use crate::budget::{grid_nodes, Budget, Cost};
 use crate::dual::solve_reps;
 use crate::dual::{grid_lattice, SolverOptions, REFINED_ITERATION_FACTOR};
@@ -138,7 +138,8 @@ impl ContextualEmpoweredConfig {
     /// many contexts) of dimension `d`, `p` value features, on a region of dimension
     /// `region_dim`: Φ, the dense node features and their transpose, p̂ of every context
     /// on the nodes, the Hessian of the (1 + p + k) multipliers, every solver iteration
-    /// (per-context Hessians on the node subset) and, if [`QuadratureConfig::refine`] is
+    /// (per-context Hessians on the node subset, for the first solve and its
+    /// continuation on the same grid) and, if [`QuadratureConfig::refine`] is
     /// on, the worst case of the re-solve on a refined grid, which runs while the coarse
     /// grid's matrices are still held.
     ///
@@ -183,7 +184,9 @@ impl ContextualEmpoweredConfig {
                 + nf * df
                 + 4.0 * df * df,
         );
-        let iterations = self.max_iterations as f64 + 1.0;
+        // The first solve and, if it runs out of iterations, its continuation on the same
+        // grid with [`REFINED_ITERATION_FACTOR`] times the limit.
+        let iterations = ((1 + REFINED_ITERATION_FACTOR) * self.max_iterations) as f64 + 2.0;
         let fit = nf * (df + pf) * (df + pf) + 2.0 * df * df * df;
         let refined = if self.quadrature.refine && region_dim <= 3 {
             let axis = refined_axis_len(self.quadrature.grid_points_per_dim, region_dim) as f64;
@@ -438,6 +441,29 @@ pub fn contextual_empowered_update_with(
         epsilon: config.epsilon,
     };
     let mut sol = dual.solve(eta0, &opts);
+    // On table tennis most solves that run out of iterations are still descending (η
+    // heading for its floor, the KL bound inactive, the baseline still moving): continue
+    // them where they stopped, on the same grid, before trying a refined one.
+    if matches!(
+        sol.status,
+        SolverStatus::MaxIterations | SolverStatus::Fallback
+    ) {
+        let mut x0 = vec![sol.eta.ln()];
+        x0.extend(&sol.v);
+        x0.extend(&sol.nu);
+        let mut warm = dual.solve_from(x0, &opts.refined());
+        if warm.status <= sol.status {
+            warm.notes.insert(
+                0,
+                format!(
+                    "continued on the same grid from the end of the first solve ({:?} after {} iterations)",
+                    sol.status, sol.iterations
+                ),
+            );
+            warm.iterations += sol.iterations;
+            sol = warm;
+        }
+    }
     let mut report = UpdateReport::blank("contextual_empowered", iteration, policy.entropy());
     if !sol.status.is_converged() && config.quadrature.refine {
         if let Some(refined) =
