@@ -77,7 +77,7 @@ pub(crate) fn feature_matrix(map: &dyn FeatureMap, contexts: &[Vec<f64>]) -> DMa
 }
 
 /// One batch of evaluated samples with their contexts, as handed to
-/// [`ContextualSearchAlgorithm::tell`].
+/// [`ContextualSearchAlgorithm::tell`](crate::contextual::ContextualSearchAlgorithm::tell).
 #[derive(Debug, Clone, Copy)]
 pub struct ContextualBatch<'a> {
     /// The contexts c_i.

@@ -258,7 +258,7 @@ pub fn empowered_update(
 
 /// [`empowered_update`] with the covariance floor measured against `reference` (the
 /// initial policy, in [`EmpoweredSkills`]) instead of `dist`; see
-/// [`CovarianceFloor`].
+/// [`CovarianceFloor`](crate::gaussian::CovarianceFloor).
 pub fn empowered_update_with_reference(
     dist: &Gaussian,
     reference: &Gaussian,
