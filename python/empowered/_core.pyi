@@ -191,7 +191,7 @@ class ContextualReps(ContextualSearchAlgorithm):
 class ContextualEmpoweredSkills(ContextualSearchAlgorithm):
     """Contextual Empowered Skills over the outcome box [lower, upper]. Keywords: the fields
     of ``ContextualEmpoweredConfig`` (epsilon, beta, seed, features, quadrature, nu_bound,
-    max_iterations, feature_tolerance, value_features, regularizer)."""
+    max_iterations, feature_tolerance, value_features, regularizer, budget)."""
 
     def __init__(
         self,
