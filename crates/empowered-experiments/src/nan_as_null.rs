@@ -1,4 +1,4 @@
-//! serde helpers: JSON has no NaN, and `serde_json` writes a non-finite `f64` as `null`;
+//! serde adapters: JSON has no NaN, and `serde_json` writes a non-finite `f64` as `null`;
 //! these read `null` back as NaN, so that a stored result with a missing value (an
 //! entropy of too few points) loads instead of failing.
 

@@ -121,12 +121,12 @@ impl Disc {
     /// Points on the rim.
     fn rim(&self, n: usize) -> Vec<[f64; 3]> {
         let nrm = unit(self.normal);
-        let helper = if nrm[0].abs() < 0.9 {
+        let aux = if nrm[0].abs() < 0.9 {
             [1.0, 0.0, 0.0]
         } else {
             [0.0, 1.0, 0.0]
         };
-        let u = unit(cross(nrm, helper));
+        let u = unit(cross(nrm, aux));
         let v = cross(nrm, u);
         (0..n)
             .map(|k| {

@@ -1,4 +1,4 @@
-//! Claim helpers shared by the reproductions: trends judged against standard errors,
+//! Claim functions shared by the reproductions: trends judged against standard errors,
 //! the dual's convergence, and the solver notes of the tables.
 
 use super::claim::Claim;

@@ -1,4 +1,4 @@
-//! Figure helpers shared by the reproductions: which trial a figure shows, learning
+//! Figure functions shared by the reproductions: which trial a figure shows, learning
 //! curves from the setting summaries, and the plot crate's errors.
 
 use std::path::PathBuf;
