@@ -590,6 +590,62 @@ mod tests {
     }
 
     #[test]
+    fn with_the_kl_bound_inactive_the_eta_floor_costs_at_most_eta_min_epsilon() {
+        // ε above ln N: no weights can reach the bound, so the dual's infimum lies at
+        // η → 0 (a linear programme over the moment-matching weights).
+        let (r, psi, ..) = problem();
+        let epsilon = 3.0;
+        assert!(epsilon > (r.len() as f64).ln());
+        let dual = ContextualDual {
+            r: &r,
+            psi: &psi,
+            outcome: None,
+            beta: 0.0,
+            epsilon,
+        };
+        let floored = dual.solve(
+            1.0,
+            &crate::contextual::reps::solver_options(100, 1e3, 1e-5),
+        );
+        assert_eq!(
+            floored.status,
+            SolverStatus::Converged,
+            "{:?}",
+            floored.notes
+        );
+        let eta_min = crate::contextual::reps::CONTEXTUAL_ETA_MIN;
+        assert!(
+            (floored.eta - eta_min).abs() <= 1e-12 * eta_min,
+            "{}",
+            floored.eta
+        );
+        assert!(floored.context_residual < 1e-5);
+        // Near the infimum: the same dual with the plain floor 1e-8, given the iterations
+        // the ill-conditioned walk towards it takes.
+        let deep = dual.solve(
+            1.0,
+            &SolverOptions {
+                max_iterations: 5000,
+                ..SolverOptions::default()
+            },
+        );
+        assert!(deep.context_residual < 1e-5, "{:?}", deep.notes);
+        let expected = |w: &[f64]| w.iter().zip(&r).map(|(w, r)| w * r).sum::<f64>();
+        // Both meet the matching only to its tolerance, which moves E_p[r] by up to
+        // ‖v‖₁ times the residual (the multipliers price the constraints).
+        let slack = [&floored, &deep]
+            .iter()
+            .map(|s| s.v.iter().map(|v| v.abs()).sum::<f64>() * s.context_residual)
+            .sum::<f64>();
+        let gap = expected(&deep.weights) - expected(&floored.weights);
+        assert!(gap >= -slack, "{gap} vs slack {slack}");
+        assert!(
+            gap <= (eta_min + deep.eta) * epsilon + slack,
+            "{gap} vs slack {slack}"
+        );
+    }
+
+    #[test]
     fn contextual_reps_solution_keeps_the_context_moments_and_the_bound() {
         let (r, psi, ..) = problem();
         let dual = ContextualDual {

@@ -106,9 +106,24 @@ pub(crate) fn check_tolerance(t: f64) -> Result<(), Error> {
     Ok(())
 }
 
+/// Floor on η of the contextual duals, in standardised units (rewards of unit standard
+/// deviation).
+///
+/// When the KL bound is inactive (the baseline's moment matching alone spreads the weights
+/// over more samples than ε demands) the dual's infimum lies at η → 0, and the solve walks
+/// ln η down towards its floor while the Hessian in the baseline multipliers v grows as
+/// 1/η. Stopping at η_min is sound with a stated cost: the weights then maximise
+/// E_p[r] + β H − η_min KL(p) under the same matching constraints, and for the optimum p*
+/// of the bounded problem (KL(p*) ≤ ε) that objective is at least that of p* minus η_min ε;
+/// a KL above ε is repaired by bisection as ever. The floor 1e-4 bounds that gap by 1e-4 ε
+/// reward standard deviations, three orders of magnitude under the batch mean's
+/// Monte-Carlo error (1/√N ≈ 0.14 at N = 50); the plain duals keep
+/// [`SolverOptions::default`]'s 1e-8 (docs/contextual.md, "The η floor").
+pub(crate) const CONTEXTUAL_ETA_MIN: f64 = 1e-4;
+
 /// The solver options of a contextual update: the defaults, with the feature tolerance
 /// and the KL tolerance of the joint solve tied to it (so that tight solves are tight in
-/// every variable).
+/// every variable), and η floored at [`CONTEXTUAL_ETA_MIN`].
 pub(crate) fn solver_options(
     max_iterations: usize,
     nu_bound: f64,
@@ -120,6 +135,7 @@ pub(crate) fn solver_options(
         nu_bound,
         feature_tolerance: tolerance,
         joint_kl_tolerance: d.joint_kl_tolerance.min(tolerance),
+        eta_min: CONTEXTUAL_ETA_MIN,
         ..d
     }
 }
