@@ -308,20 +308,42 @@ impl Gaussian {
         cov = (&cov + cov.transpose()) * 0.5;
         let jitter = floor.floor_for(&cov, fallback.cov());
         let kappa = floor.relative_to_reference;
+        let mut metric = None;
         for attempt in 0..8 {
             // Each failed attempt (a factorisation that fails at rounding level) raises
             // both floors tenfold; the first attempt uses them as configured.
             let scale = 10f64.powi(attempt);
-            let mut c = cov.clone();
+            let mut c;
             let mut raised = 0;
+            // A Cholesky factor of `c` where one is already known.
+            let mut factor = None;
             if kappa > 0.0 {
-                match floor_in_reference_metric(&c, reference, kappa * scale) {
-                    Some((floored, n)) => {
-                        c = floored;
-                        raised = n;
+                let fast = if attempt == 0 {
+                    floor_cannot_bind(&cov, reference, kappa)
+                } else {
+                    None
+                };
+                if let Some(l) = fast {
+                    c = cov.clone();
+                    factor = Some(l);
+                } else {
+                    let m = match &mut metric {
+                        Some(m) => m,
+                        None => match ReferenceMetric::new(&cov, reference) {
+                            Some(m) => metric.insert(m),
+                            None => continue,
+                        },
+                    };
+                    match m.floor(&cov, reference, kappa * scale) {
+                        Some((floored, n)) => {
+                            c = floored;
+                            raised = n;
+                        }
+                        None => continue,
                     }
-                    None => continue,
                 }
+            } else {
+                c = cov.clone();
             }
             let eps = jitter * scale;
             // The scalar floor only where it matters: diagonal entries below it.
@@ -334,7 +356,20 @@ impl Gaussian {
                     }
                 }
             }
-            if let Ok(g) = Gaussian::new(mean.clone(), c) {
+            if changed {
+                factor = None;
+            }
+            let g = match factor {
+                // `c` is the symmetrised, finite fit and `l` its Cholesky factor with
+                // positive pivots: what `Gaussian::new` would build from it, bit for bit.
+                Some(l) => Ok(Gaussian {
+                    mean: mean.clone(),
+                    cov: c,
+                    chol: l,
+                }),
+                None => Gaussian::new(mean.clone(), c),
+            };
+            if let Ok(g) = g {
                 // A rank-deficient fit can factorise with pivots at rounding level; demand
                 // that every conditional variance (pivot²) clears the scalar floor.
                 let min_pivot = g
@@ -344,6 +379,9 @@ impl Gaussian {
                     .cloned()
                     .fold(f64::INFINITY, f64::min);
                 if min_pivot.is_nan() || min_pivot <= 0.0 || min_pivot * min_pivot < jitter {
+                    if kappa == 0.0 && jitter == 0.0 {
+                        break; // nothing to raise: every further attempt is the same
+                    }
                     continue;
                 }
                 report.floored_directions = raised;
@@ -380,7 +418,9 @@ impl Gaussian {
 /// effective samples than dimensions) then keep κ times their initial variance in
 /// every setting alike, so the floor cancels from entropy *differences* between
 /// settings, and the number of raised directions is reported ([`FitReport`]). If Σ
-/// still fails to factorise, κ is raised tenfold, up to seven times.
+/// still fails to factorise, κ is raised tenfold, up to seven times. Where a bound on
+/// C's smallest eigenvalue from Σ's own Cholesky factor shows that the floor cannot
+/// bind, the eigen-decomposition is skipped, with the same result bit for bit.
 ///
 /// With 50 samples, an effective sample size of 10–25 and 30 parameters the fit is
 /// numerically rank-deficient in nearly every update, so *any* floor sets the variance
@@ -466,32 +506,133 @@ impl CovarianceFloor {
     }
 }
 
-/// Raises the eigenvalues of `cov` in the metric of `reference` to `kappa`; returns the
-/// floored matrix and how many eigenvalues were raised (`None` if the whitened matrix
-/// has no eigen-decomposition, which leaves the fit to the scalar floor).
-fn floor_in_reference_metric(
-    cov: &DMatrix<f64>,
-    reference: &Gaussian,
-    kappa: f64,
-) -> Option<(DMatrix<f64>, usize)> {
-    let l = reference.cholesky_factor();
-    // C = L⁻¹ Σ L⁻ᵀ, by two triangular solves.
-    let a = l.solve_lower_triangular(cov)?;
-    let c = l.solve_lower_triangular(&a.transpose())?;
-    let c = (&c + c.transpose()) * 0.5;
-    if c.iter().any(|v| !v.is_finite()) {
+/// The fitted Σ in the metric of the reference, C = L_ref⁻¹ Σ L_ref⁻ᵀ, and (computed only
+/// when the floor binds) its eigen-decomposition, kept for the floor's retries.
+struct ReferenceMetric {
+    c: DMatrix<f64>,
+    trace: f64,
+    eigen: Option<nalgebra::SymmetricEigen<f64, nalgebra::Dyn>>,
+}
+
+impl ReferenceMetric {
+    /// `None` if the whitened matrix is not finite, which leaves the fit to the scalar
+    /// floor.
+    fn new(cov: &DMatrix<f64>, reference: &Gaussian) -> Option<Self> {
+        let l = reference.cholesky_factor();
+        // C = L⁻¹ Σ L⁻ᵀ, by two triangular solves.
+        let a = l.solve_lower_triangular(cov)?;
+        let c = l.solve_lower_triangular(&a.transpose())?;
+        let c = (&c + c.transpose()) * 0.5;
+        if c.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let trace = c.trace();
+        Some(ReferenceMetric {
+            c,
+            trace,
+            eigen: None,
+        })
+    }
+
+    /// Raises the eigenvalues of C below `kappa` to `kappa`; returns the floored Σ and
+    /// how many eigenvalues were raised (`None` if C has no eigen-decomposition).
+    ///
+    /// Before any eigen-decomposition, a Cholesky factorisation of C − (κ + m)·I tests
+    /// whether the floor binds at all. The margin m = 8·d·ε·tr(C) exceeds the
+    /// eigen-solver's rounding (≤ a small multiple of ε·‖C‖), so where the test passes
+    /// every computed eigenvalue would have cleared κ and Σ is returned unchanged, as
+    /// the eigen path would return it.
+    fn floor(
+        &mut self,
+        cov: &DMatrix<f64>,
+        reference: &Gaussian,
+        kappa: f64,
+    ) -> Option<(DMatrix<f64>, usize)> {
+        let d = self.c.nrows();
+        if self.eigen.is_none() {
+            let margin = 8.0 * d as f64 * f64::EPSILON * self.trace;
+            let mut shifted = self.c.clone();
+            for i in 0..d {
+                shifted[(i, i)] -= kappa + margin;
+            }
+            if let Some(ch) = Cholesky::new(shifted) {
+                if ch.l_dirty().diagonal().iter().all(|&v| v > 0.0) {
+                    return Some((cov.clone(), 0));
+                }
+            }
+            self.eigen = Some(nalgebra::SymmetricEigen::try_new(
+                self.c.clone(),
+                1e-15,
+                10_000,
+            )?);
+        }
+        let eig = self.eigen.as_ref()?;
+        let raised = eig.eigenvalues.iter().filter(|&&v| v < kappa).count();
+        if raised == 0 {
+            return Some((cov.clone(), 0));
+        }
+        let lam = eig.eigenvalues.map(|v| v.max(kappa));
+        let v = &eig.eigenvectors;
+        let c2 = v * DMatrix::from_diagonal(&lam) * v.transpose();
+        let l = reference.cholesky_factor();
+        let s = l * c2 * l.transpose();
+        Some(((&s + s.transpose()) * 0.5, raised))
+    }
+}
+
+/// The Cholesky factor of Σ when the floor in the metric of `reference` cannot bind at
+/// `kappa`, found without an eigen-decomposition; `None` when it may bind (or Σ does not
+/// factorise), which leaves the decision to [`ReferenceMetric`].
+///
+/// With Σ = L_Σ L_Σᵀ and Σ_ref = L Lᵀ, the whitened C = L⁻¹ΣL⁻ᵀ has
+/// tr(C⁻¹) = ‖L_Σ⁻¹L‖²_F ≥ 1/λ_min(C) and tr(C) = ‖L⁻¹L_Σ‖²_F, two triangular solves
+/// on triangular matrices. The floor cannot bind when 1/tr(C⁻¹) > κ + 8·d·ε·tr(C): the
+/// margin exceeds the eigen-solver's rounding (a small multiple of ε·‖C‖), so every
+/// eigenvalue the eigen path computes clears κ, and it returns Σ unchanged, as this
+/// path does. The factor is the one `Gaussian::new` computes from the same Σ, so it is
+/// reused. The bound is loose by at most d (tr(C⁻¹) ≤ d/λ_min), so near the floor the
+/// eigen path decides.
+fn floor_cannot_bind(cov: &DMatrix<f64>, reference: &Gaussian, kappa: f64) -> Option<DMatrix<f64>> {
+    if cov.iter().any(|v| !v.is_finite()) {
         return None;
     }
-    let eig = nalgebra::SymmetricEigen::try_new(c, 1e-15, 10_000)?;
-    let raised = eig.eigenvalues.iter().filter(|&&v| v < kappa).count();
-    if raised == 0 {
-        return Some((cov.clone(), 0));
+    let l_sigma = Cholesky::new(cov.clone())?.l();
+    if l_sigma
+        .diagonal()
+        .iter()
+        .any(|&v| !(v.is_finite() && v > 0.0))
+    {
+        return None;
     }
-    let lam = eig.eigenvalues.map(|v| v.max(kappa));
-    let v = &eig.eigenvectors;
-    let c2 = v * DMatrix::from_diagonal(&lam) * v.transpose();
-    let s = l * c2 * l.transpose();
-    Some(((&s + s.transpose()) * 0.5, raised))
+    let l_ref = reference.cholesky_factor();
+    let inv_trace = lower_solve_norm2(&l_sigma, l_ref);
+    let trace = lower_solve_norm2(l_ref, &l_sigma);
+    let margin = 8.0 * cov.nrows() as f64 * f64::EPSILON * trace;
+    let lambda_min_bound = 1.0 / inv_trace;
+    if inv_trace.is_finite() && trace.is_finite() && lambda_min_bound > kappa + margin {
+        Some(l_sigma)
+    } else {
+        None
+    }
+}
+
+/// ‖A⁻¹B‖²_F for lower-triangular A (positive diagonal) and B, by forward substitution:
+/// column j of A⁻¹B is zero above row j, so it costs d³/6 multiply-adds.
+fn lower_solve_norm2(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
+    let d = a.nrows();
+    let mut x = vec![0.0; d];
+    let mut sum = 0.0;
+    for j in 0..d {
+        for i in j..d {
+            let mut s = b[(i, j)];
+            for (k, xk) in x.iter().enumerate().take(i).skip(j) {
+                s -= a[(i, k)] * xk;
+            }
+            x[i] = s / a[(i, i)];
+            sum += x[i] * x[i];
+        }
+    }
+    sum
 }
 
 /// What the weighted fit did.
@@ -597,6 +738,123 @@ mod tests {
                 .unwrap();
         assert!(rep1.fallback_used);
         assert_relative_eq!(g1.cov()[(2, 2)], old.cov()[(2, 2)], epsilon = 1e-12);
+    }
+
+    /// The floor as it was before the test that skips the eigen-decomposition: every
+    /// attempt decomposes C = L⁻¹ΣL⁻ᵀ (the reference for the test below).
+    fn floored_by_eigen(
+        mean: DVector<f64>,
+        cov: DMatrix<f64>,
+        kappa: f64,
+        fallback: &Gaussian,
+        reference: &Gaussian,
+    ) -> (Gaussian, usize, usize, bool) {
+        let cov = (&cov + cov.transpose()) * 0.5;
+        let l = reference.cholesky_factor();
+        for attempt in 0..8 {
+            let k = kappa * 10f64.powi(attempt);
+            let a = l.solve_lower_triangular(&cov).unwrap();
+            let c = l.solve_lower_triangular(&a.transpose()).unwrap();
+            let c = (&c + c.transpose()) * 0.5;
+            let eig = nalgebra::SymmetricEigen::try_new(c, 1e-15, 10_000).unwrap();
+            let raised = eig.eigenvalues.iter().filter(|&&v| v < k).count();
+            let s = if raised == 0 {
+                cov.clone()
+            } else {
+                let lam = eig.eigenvalues.map(|v| v.max(k));
+                let v = &eig.eigenvectors;
+                let s = l * (v * DMatrix::from_diagonal(&lam) * v.transpose()) * l.transpose();
+                (&s + s.transpose()) * 0.5
+            };
+            if let Ok(g) = Gaussian::new(mean.clone(), s) {
+                if g.chol.diagonal().iter().all(|&p| p > 0.0) {
+                    return (g, raised, attempt as usize, false);
+                }
+            }
+        }
+        (
+            Gaussian::new(mean, fallback.cov().clone()).unwrap(),
+            0,
+            0,
+            true,
+        )
+    }
+
+    #[test]
+    fn floor_without_eigen_decomposition_is_bit_identical() {
+        // Fits of N samples in d dimensions with peaked weights (as REPS makes them),
+        // against isotropic and correlated references, at floors that bind in some
+        // fits (N < d, or κ above the smallest whitened eigenvalue) and not in others.
+        let mut fast = 0;
+        let mut cases = 0;
+        for (case, &(d, n)) in [(2, 3), (5, 4), (5, 50), (12, 8), (30, 50), (30, 20)]
+            .iter()
+            .enumerate()
+        {
+            for seed in 0..6u64 {
+                let reference = if seed % 2 == 0 {
+                    Gaussian::isotropic(vec![0.3; d], 2.0).unwrap()
+                } else {
+                    spd(d, 100 + seed)
+                };
+                let mut r = stream(seed, &[case as u64]);
+                let thetas: Vec<Vec<f64>> = (0..n).map(|_| reference.sample(&mut r)).collect();
+                let w: Vec<f64> = (0..n)
+                    .map(|_| {
+                        let z: f64 = StandardNormal.sample(&mut r);
+                        (3.0 * z).exp()
+                    })
+                    .collect();
+                for kappa in [1e-14, 1e-6, 1e-2, 0.5] {
+                    let floor = CovarianceFloor {
+                        relative_to_reference: kappa,
+                        ..Default::default()
+                    };
+                    let (g, rep) = Gaussian::weighted_fit_with_reference(
+                        &thetas, &w, &floor, &reference, &reference,
+                    )
+                    .unwrap();
+                    let (want, raised, retries, fell_back) = floored_by_eigen(
+                        g.mean().clone(),
+                        fitted_cov(&thetas, &w),
+                        kappa,
+                        &reference,
+                        &reference,
+                    );
+                    assert_eq!(g, want, "d {d}, N {n}, seed {seed}, κ {kappa}");
+                    assert_eq!(rep.floored_directions, raised);
+                    assert_eq!(rep.floor_retries, retries);
+                    assert_eq!(rep.fallback_used, fell_back);
+                    cases += 1;
+                    if raised == 0 && retries == 0 && !fell_back {
+                        fast += 1;
+                    }
+                }
+            }
+        }
+        // Both paths were taken: fits the floor left alone and fits it raised.
+        assert!(
+            fast > 20 && cases - fast > 20,
+            "{fast} of {cases} unfloored"
+        );
+    }
+
+    /// The unfloored weighted covariance, computed as the fit computes it.
+    fn fitted_cov(thetas: &[Vec<f64>], weights: &[f64]) -> DMatrix<f64> {
+        let d = thetas[0].len();
+        let total: f64 = weights.iter().sum();
+        let w: Vec<f64> = weights.iter().map(|v| v / total).collect();
+        let mut mean: DVector<f64> = DVector::zeros(d);
+        for (t, &wi) in thetas.iter().zip(&w) {
+            for (m, x) in mean.iter_mut().zip(t) {
+                *m += wi * x;
+            }
+        }
+        let z = 1.0 - w.iter().map(|v| v * v).sum::<f64>();
+        let x: DMatrix<f64> = DMatrix::from_fn(d, thetas.len(), |r, c| {
+            w[c].sqrt() * (thetas[c][r] - mean[r])
+        });
+        (&x * x.transpose()) / z
     }
 
     /// Fits `n` points drawn with covariance `cov` (unit weights, seeded).
