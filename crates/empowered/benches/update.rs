@@ -68,6 +68,16 @@ fn bench(c: &mut Criterion) {
     group.finish();
     let rcfg = RepsConfig::default();
     let rb = Batch::new(&thetas, &rewards);
+    // The REPS batch for `benches/compare/reps_mushroom.py`, which times MushroomRL's
+    // REPS core on the same numbers.
+    let dump = serde_json::json!({ "thetas": thetas, "rewards": rewards, "epsilon": rcfg.epsilon });
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../target/compare-reps-batch.json"
+    );
+    if let Err(e) = std::fs::write(path, dump.to_string()) {
+        eprintln!("could not write {path}: {e}");
+    }
     c.bench_function("reps_update_n50_d30", |bch| {
         bch.iter(|| reps_update(&q, &rb, &rcfg, 0).unwrap())
     });

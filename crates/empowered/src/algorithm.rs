@@ -64,15 +64,20 @@ impl<'a> Batch<'a> {
         }
         check_len("rewards", n, self.rewards.len())?;
         check_finite("rewards", self.rewards)?;
+        // The names are formatted only for an error: this runs at every update.
         for (i, t) in self.thetas.iter().enumerate() {
-            check_len(&format!("theta {i}"), dim, t.len())?;
-            check_finite(&format!("theta {i}"), t)?;
+            if t.len() != dim || t.iter().any(|v| !v.is_finite()) {
+                check_len(&format!("theta {i}"), dim, t.len())?;
+                check_finite(&format!("theta {i}"), t)?;
+            }
         }
         if let Some(d) = outcome_dim {
             check_len("outcomes", n, self.outcomes.len())?;
             for (i, o) in self.outcomes.iter().enumerate() {
-                check_len(&format!("outcome {i}"), d, o.len())?;
-                check_finite(&format!("outcome {i}"), o)?;
+                if o.len() != d || o.iter().any(|v| !v.is_finite()) {
+                    check_len(&format!("outcome {i}"), d, o.len())?;
+                    check_finite(&format!("outcome {i}"), o)?;
+                }
             }
         }
         Ok(())

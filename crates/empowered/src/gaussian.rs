@@ -189,7 +189,7 @@ impl Gaussian {
             return f64::INFINITY;
         }
         // tr(Σ₂⁻¹Σ₁) = ‖L₂⁻¹L₁‖²_F
-        let a = match other.chol.solve_lower_triangular(&self.chol) {
+        let a = match lower_solve_lower(&other.chol, &self.chol) {
             Some(a) => a,
             None => return f64::INFINITY,
         };
@@ -280,9 +280,8 @@ impl Gaussian {
         let mut cov = DMatrix::zeros(d, d);
         if z > 1e-12 {
             // Σ (√w·Δ)(√w·Δ)ᵀ as one rank-N product: X = [√w_i (θ_i − m)] (d×N).
-            let x = DMatrix::from_fn(d, thetas.len(), |r, c| {
-                w[c].sqrt() * (thetas[c][r] - mean[r])
-            });
+            let sqrt_w: Vec<f64> = w.iter().map(|v| v.sqrt()).collect();
+            let x = DMatrix::from_fn(d, thetas.len(), |r, c| sqrt_w[c] * (thetas[c][r] - mean[r]));
             cov = (&x * x.transpose()) / z;
         } else {
             report.fallback_used = true;
@@ -305,7 +304,21 @@ impl Gaussian {
     ) -> Result<Gaussian, Error> {
         let d = fallback.dim();
         let mut cov = cov;
-        cov = (&cov + cov.transpose()) * 0.5;
+        if cov.nrows() != d || cov.ncols() != d {
+            return Err(Error::InvalidInput(format!(
+                "the fitted covariance is {}×{}, not {d}×{d}",
+                cov.nrows(),
+                cov.ncols()
+            )));
+        }
+        // In place, the same values as (Σ + Σᵀ)/2.
+        for j in 0..d {
+            for i in j..d {
+                let v = (cov[(i, j)] + cov[(j, i)]) * 0.5;
+                cov[(i, j)] = v;
+                cov[(j, i)] = v;
+            }
+        }
         let jitter = floor.floor_for(&cov, fallback.cov());
         let kappa = floor.relative_to_reference;
         let mut metric = None;
@@ -605,8 +618,8 @@ fn floor_cannot_bind(cov: &DMatrix<f64>, reference: &Gaussian, kappa: f64) -> Op
         return None;
     }
     let l_ref = reference.cholesky_factor();
-    let inv_trace = lower_solve_norm2(&l_sigma, l_ref);
-    let trace = lower_solve_norm2(l_ref, &l_sigma);
+    let inv_trace = lower_solve_lower(&l_sigma, l_ref)?.norm_squared();
+    let trace = lower_solve_lower(l_ref, &l_sigma)?.norm_squared();
     let margin = 8.0 * cov.nrows() as f64 * f64::EPSILON * trace;
     let lambda_min_bound = 1.0 / inv_trace;
     if inv_trace.is_finite() && trace.is_finite() && lambda_min_bound > kappa + margin {
@@ -616,23 +629,32 @@ fn floor_cannot_bind(cov: &DMatrix<f64>, reference: &Gaussian, kappa: f64) -> Op
     }
 }
 
-/// ‖A⁻¹B‖²_F for lower-triangular A (positive diagonal) and B, by forward substitution:
-/// column j of A⁻¹B is zero above row j, so it costs d³/6 multiply-adds.
-fn lower_solve_norm2(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
+/// A⁻¹B for lower-triangular A (non-zero diagonal) and lower-triangular B (zeros above
+/// the diagonal), bit for bit what `A.solve_lower_triangular(B)` returns for them: each
+/// column gets the same column-oriented substitution, which leaves column j's leading
+/// zeros exactly zero, so it starts at row j (d³/6 multiply-adds instead of d³/2). The
+/// columns advance together, row by row, so that their divisions, which each column
+/// needs one after another, overlap.
+fn lower_solve_lower(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     let d = a.nrows();
-    let mut x = vec![0.0; d];
-    let mut sum = 0.0;
-    for j in 0..d {
-        for i in j..d {
-            let mut s = b[(i, j)];
-            for (k, xk) in x.iter().enumerate().take(i).skip(j) {
-                s -= a[(i, k)] * xk;
+    if a.diagonal().iter().any(|&v| v == 0.0) {
+        return None;
+    }
+    let mut x = b.clone();
+    let av = a.as_slice();
+    let xs = x.as_mut_slice();
+    for i in 0..d {
+        let diag = av[i * d + i];
+        let below = &av[i * d + i + 1..(i + 1) * d];
+        for col in xs.chunks_exact_mut(d).take(i + 1) {
+            let coeff = col[i] / diag;
+            col[i] = coeff;
+            for (y, &aik) in col[i + 1..].iter_mut().zip(below) {
+                *y += -coeff * aik;
             }
-            x[i] = s / a[(i, i)];
-            sum += x[i] * x[i];
         }
     }
-    sum
+    Some(x)
 }
 
 /// What the weighted fit did.
@@ -738,6 +760,19 @@ mod tests {
                 .unwrap();
         assert!(rep1.fallback_used);
         assert_relative_eq!(g1.cov()[(2, 2)], old.cov()[(2, 2)], epsilon = 1e-12);
+    }
+
+    #[test]
+    fn triangular_solve_is_nalgebras_bit_for_bit() {
+        for (d, seed) in [(1, 1), (2, 2), (7, 3), (30, 4)] {
+            let a = spd(d, seed).cholesky_factor().clone();
+            let b = spd(d, seed + 10).cholesky_factor().clone();
+            let ours = lower_solve_lower(&a, &b).unwrap();
+            assert_eq!(ours, a.solve_lower_triangular(&b).unwrap(), "d = {d}");
+            assert!(ours.norm_squared() > 0.0);
+        }
+        let singular = DMatrix::from_diagonal(&DVector::from_vec(vec![1.0, 0.0]));
+        assert!(lower_solve_lower(&singular, &DMatrix::identity(2, 2)).is_none());
     }
 
     /// The floor as it was before the test that skips the eigen-decomposition: every
