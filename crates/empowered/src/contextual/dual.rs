@@ -15,7 +15,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use crate::algorithm::SolverStatus;
-use crate::dual::{log_sum_exp, softmax_into, solver, SolverOptions};
+use crate::dual::{log_sum_exp, softmax_in_place, softmax_into, solver, SolverOptions};
 
 /// Bound on |v| in standardised units: far beyond any baseline of standardised rewards,
 /// it only keeps a degenerate batch from running off.
@@ -70,6 +70,13 @@ pub struct ContextualEval {
     pub context_residual: DVector<f64>,
     /// Φᵀw − (1/J) Σ_j κ_j ∘ E_{p̂_j}\[G\], the feature-matching residual.
     pub feature_residual: DVector<f64>,
+}
+
+/// The conditional outcome densities p̂_j at one ν (M×J) and Σ_j lse_j, kept from a
+/// trial for the full evaluation at the same point.
+pub(crate) struct OutcomeSoftmax {
+    p: DMatrix<f64>,
+    value: f64,
 }
 
 /// The outcome term at ν: (1/J) Σ_j lse_j, (1/J) Σ_j κ_j ∘ ḡ_j and optionally its Hessian.
@@ -147,13 +154,8 @@ impl ContextualDual<'_> {
         c
     }
 
-    fn outcome_eval(&self, nu: &[f64], hessian: bool) -> Option<OutcomeEval> {
-        self.outcome_eval_with(nu, true, hessian)
-    }
-
-    /// The outcome term; `moments` asks for E_{p̂_j}\[G\] (the gradient), `hessian` for
-    /// the Hessian too (which needs the moments).
-    fn outcome_eval_with(&self, nu: &[f64], moments: bool, hessian: bool) -> Option<OutcomeEval> {
+    /// p̂_j = softmax(ln w − G(ν∘κ_j)) for every context j (M×J) and Σ_j ln Σ_m exp(·).
+    fn outcome_softmax(&self, nu: &[f64]) -> Option<OutcomeSoftmax> {
         let o = self.outcome?;
         let (k, j_count) = (o.kappa.nrows(), o.kappa.ncols());
         let m = o.nodes.nrows();
@@ -167,25 +169,33 @@ impl ContextualDual<'_> {
         }
         let mut p = DMatrix::zeros(m, j_count);
         p.gemm(-1.0, o.nodes, &scaled, 0.0);
-        // Softmax of each column in place: p_j = softmax(ln w − G(ν∘κ_j)).
+        // Softmax of each column in place, in the vectorised kernel of the plain dual.
         let mut value = 0.0;
         for col in p.as_mut_slice().chunks_exact_mut(m.max(1)) {
-            let mut mx = f64::NEG_INFINITY;
             for (x, lw) in col.iter_mut().zip(o.log_w) {
                 *x += lw;
-                mx = mx.max(*x);
             }
-            let mut sum = 0.0;
-            for x in col.iter_mut() {
-                *x = (*x - mx).exp();
-                sum += *x;
-            }
-            let inv = 1.0 / sum;
-            for x in col.iter_mut() {
-                *x *= inv;
-            }
-            value += mx + sum.ln();
+            value += softmax_in_place(col);
         }
+        Some(OutcomeSoftmax { p, value })
+    }
+
+    /// The outcome term; `moments` asks for E_{p̂_j}\[G\] (the gradient), `hessian` for
+    /// the Hessian too (which needs the moments). `softmax` is the one a trial computed
+    /// at the same ν, reused bit for bit.
+    fn outcome_eval_with(
+        &self,
+        nu: &[f64],
+        moments: bool,
+        hessian: bool,
+        softmax: Option<OutcomeSoftmax>,
+    ) -> Option<OutcomeEval> {
+        let o = self.outcome?;
+        let (k, j_count) = (o.kappa.nrows(), o.kappa.ncols());
+        let OutcomeSoftmax { p, value } = match softmax {
+            Some(s) => s,
+            None => self.outcome_softmax(nu)?,
+        };
         let inv_j = 1.0 / j_count as f64;
         if !moments {
             return Some(OutcomeEval {
@@ -203,47 +213,7 @@ impl ContextualDual<'_> {
                 expected[l] += o.kappa[(l, j)] * e[(l, j)] * inv_j;
             }
         }
-        let hessian = hessian.then(|| {
-            // H = (1/J) Σ_j diag(κ_j) Cov_{p_j}(G) diag(κ_j), each covariance as one
-            // k×S·S×k product of centred, √p-weighted, κ-scaled node features.
-            let all: Vec<usize>;
-            let subset = match o.hessian_nodes {
-                Some(s) => s,
-                None => {
-                    all = (0..m).collect();
-                    &all
-                }
-            };
-            let mut h = DMatrix::zeros(k, k);
-            let mut buf = vec![0.0; k * subset.len().max(1)];
-            for j in 0..j_count {
-                let pj = p.column(j);
-                let p_max = pj.max();
-                let mass: f64 = subset.iter().map(|&i| pj[i]).sum();
-                if mass.is_nan() || mass <= 0.0 {
-                    continue;
-                }
-                let mut cols = 0;
-                for &i in subset {
-                    if pj[i] <= 1e-14 * p_max {
-                        continue;
-                    }
-                    let w = (pj[i] / mass).sqrt();
-                    let dst = &mut buf[cols * k..(cols + 1) * k];
-                    let src = &gt.as_slice()[i * k..(i + 1) * k];
-                    for l in 0..k {
-                        dst[l] = w * (src[l] - e[(l, j)]) * o.kappa[(l, j)];
-                    }
-                    cols += 1;
-                }
-                if cols == 0 {
-                    continue;
-                }
-                let y = nalgebra::DMatrixView::from_slice(&buf[..cols * k], k, cols);
-                h.gemm(inv_j, &y, &y.transpose(), 1.0);
-            }
-            h
-        });
+        let hessian = hessian.then(|| subset_hessian(o, &gt, &p, &e, inv_j));
         Some(OutcomeEval {
             value: value * inv_j,
             expected,
@@ -253,20 +223,36 @@ impl ContextualDual<'_> {
 
     /// The dual value at x (for line searches and finite differences).
     pub fn value(&self, x: &[f64]) -> f64 {
+        self.value_keeping(x).0
+    }
+
+    /// [`ContextualDual::value`] and the outcome densities it computed on the way.
+    fn value_keeping(&self, x: &[f64]) -> (f64, Option<OutcomeSoftmax>) {
         let (p, k) = (self.p(), self.k());
         let eta = x[0].exp();
         let (v, nu) = (&x[1..1 + p], &x[1 + p..1 + p + k]);
         let a: Vec<f64> = self.combined(v, nu).iter().map(|c| c / eta).collect();
         let n = self.r.len() as f64;
         let mut value = eta * self.epsilon + eta * (log_sum_exp(&a) - n.ln());
-        if let Some(out) = self.outcome_eval_with(nu, false, false) {
-            value += self.beta * out.value;
+        let softmax = self.outcome_softmax(nu);
+        if let (Some(s), Some(o)) = (&softmax, self.outcome) {
+            value += self.beta * (s.value * (1.0 / o.kappa.ncols() as f64));
         }
-        value
+        (value, softmax)
     }
 
     /// Value, gradient and (optionally) Hessian at x = (ln η, v, ν).
     pub fn eval(&self, x: &[f64], hessian: bool) -> ContextualEval {
+        self.eval_reusing(x, hessian, None)
+    }
+
+    /// [`ContextualDual::eval`] with the outcome densities of a trial at the same x.
+    fn eval_reusing(
+        &self,
+        x: &[f64],
+        hessian: bool,
+        softmax: Option<OutcomeSoftmax>,
+    ) -> ContextualEval {
         let (p, k) = (self.p(), self.k());
         let n = self.r.len();
         let eta = x[0].exp();
@@ -280,7 +266,7 @@ impl ContextualDual<'_> {
         let d_eta = self.epsilon + lse - ln_n - mean_a;
         let wv = DVector::from_column_slice(&w);
         let psi_w = self.psi.tr_mul(&wv);
-        let out = self.outcome_eval(nu, hessian);
+        let out = self.outcome_eval_with(nu, true, hessian, softmax);
         let mut value = eta * self.epsilon + eta * (lse - ln_n);
         let (phi_w, feature_residual) = match (self.outcome, &out) {
             (Some(o), Some(e)) => {
@@ -416,16 +402,104 @@ impl ContextualDual<'_> {
     }
 }
 
+/// The outcome part of the Hessian, H = (1/J) Σ_j diag(κ_j) C_j diag(κ_j), with C_j the
+/// covariance of G about ḡ_j (the full grid's mean) under p̂_j restricted to the Hessian
+/// nodes S and renormalised there.
+///
+/// C_j = E_S[G Gᵀ] − ḡ_j m_jᵀ − m_j ḡ_jᵀ + ḡ_j ḡ_jᵀ with m_j = E_S[G]: the second moments
+/// of all J contexts come from one (k(k+1)/2)×S·S×J product of the nodes' feature pairs,
+/// instead of J products of centred, weighted copies of the S nodes. The expansion
+/// loses digits where p̂_j is narrow (C_j ≪ E[GGᵀ]); the Hessian only shapes the
+/// solver's steps (value and gradient are exact), so that costs at most a step.
+fn subset_hessian(
+    o: OutcomeTerm<'_>,
+    gt: &DMatrix<f64>,
+    p: &DMatrix<f64>,
+    e: &DMatrix<f64>,
+    inv_j: f64,
+) -> DMatrix<f64> {
+    let (k, j_count) = (o.kappa.nrows(), o.kappa.ncols());
+    let m = o.nodes.nrows();
+    let all: Vec<usize>;
+    let subset = match o.hessian_nodes {
+        Some(s) => s,
+        None => {
+            all = (0..m).collect();
+            &all
+        }
+    };
+    let s_len = subset.len();
+    let pairs = k * (k + 1) / 2;
+    // Feature pairs G_l·G_l' (l ≤ l') and features G_l of the Hessian nodes, one column
+    // per node, from the node-major copy Gᵀ (k×M).
+    let mut qt = DMatrix::zeros(pairs + k, s_len);
+    for (dst, &i) in qt.as_mut_slice().chunks_exact_mut(pairs + k).zip(subset) {
+        let g = &gt.as_slice()[i * k..(i + 1) * k];
+        let mut c = 0;
+        for (l, &gl) in g.iter().enumerate() {
+            for &gl2 in &g[l..] {
+                dst[c] = gl * gl2;
+                c += 1;
+            }
+        }
+        dst[pairs..].copy_from_slice(g);
+    }
+    // p̂_j on S, renormalised; a context without mass on S adds nothing.
+    let mut ps = DMatrix::zeros(s_len, j_count);
+    let mut has_mass = vec![false; j_count];
+    for ((dst, pj), has) in ps
+        .as_mut_slice()
+        .chunks_exact_mut(s_len.max(1))
+        .zip(p.as_slice().chunks_exact(m.max(1)))
+        .zip(has_mass.iter_mut())
+    {
+        let mass: f64 = subset.iter().map(|&i| pj[i]).sum();
+        if mass.is_nan() || mass <= 0.0 {
+            continue;
+        }
+        *has = true;
+        let inv = 1.0 / mass;
+        for (d, &i) in dst.iter_mut().zip(subset) {
+            *d = pj[i] * inv;
+        }
+    }
+    let mut moments = DMatrix::zeros(pairs + k, j_count);
+    moments.gemm(1.0, &qt, &ps, 0.0);
+    let mut h = DMatrix::zeros(k, k);
+    for j in 0..j_count {
+        if !has_mass[j] {
+            continue;
+        }
+        let mut c = 0;
+        for l in 0..k {
+            let (el, ml) = (e[(l, j)], moments[(pairs + l, j)]);
+            for l2 in l..k {
+                let (el2, ml2) = (e[(l2, j)], moments[(pairs + l2, j)]);
+                let cov = moments[(c, j)] - el * ml2 - ml * el2 + el * el2;
+                let v = inv_j * o.kappa[(l, j)] * o.kappa[(l2, j)] * cov;
+                h[(l, l2)] += v;
+                c += 1;
+            }
+        }
+    }
+    for l in 0..k {
+        for l2 in 0..l {
+            h[(l, l2)] = h[(l2, l)];
+        }
+    }
+    h
+}
+
 impl solver::Objective for ContextualDual<'_> {
-    type Cache = ();
+    type Cache = Option<OutcomeSoftmax>;
     type Eval = ContextualEval;
 
-    fn trial(&self, x: &[f64]) -> (f64, ()) {
-        (self.value(x), ())
+    fn trial(&self, x: &[f64]) -> (f64, Option<OutcomeSoftmax>) {
+        self.value_keeping(x)
     }
 
-    fn evaluate(&self, x: &[f64], _: Option<()>) -> ContextualEval {
-        self.eval(x, true)
+    fn evaluate(&self, x: &[f64], cache: Option<Option<OutcomeSoftmax>>) -> ContextualEval {
+        self.eval_reusing(x, true, cache.flatten())
     }
 
     fn converged(&self, ev: &ContextualEval, held: &[bool], opts: &SolverOptions) -> bool {
@@ -562,6 +636,45 @@ mod tests {
         }
         let eig = he.symmetric_eigen().eigenvalues;
         assert!(eig.iter().all(|&e| e > -1e-10), "{eig}");
+    }
+
+    #[test]
+    fn subset_hessian_and_reused_densities_match_the_direct_forms() {
+        let p = problem();
+        let subset = [0usize, 2, 3, 7];
+        let mut dual = dual_of(&p);
+        if let Some(o) = dual.outcome.as_mut() {
+            o.hessian_nodes = Some(&subset);
+        }
+        let x = [0.3f64.ln(), 0.2, -0.4, 1.5, -0.8, 0.3];
+        // A trial's densities reused by the full evaluation: the same bits.
+        let (_, kept) = dual.value_keeping(&x);
+        let (a, b) = (dual.eval_reusing(&x, true, kept), dual.eval(&x, true));
+        assert_eq!(
+            (a.value, &a.grad, &a.hessian),
+            (b.value, &b.grad, &b.hessian)
+        );
+        // The moment expansion against the centred sum over the subset's nodes.
+        let o = dual.outcome.unwrap();
+        let nu = &x[3..];
+        let sm = dual.outcome_softmax(nu).unwrap();
+        let gt = o.nodes.transpose();
+        let e = &gt * &sm.p;
+        let (k, jn) = (o.kappa.nrows(), o.kappa.ncols());
+        let mut want = DMatrix::zeros(k, k);
+        for j in 0..jn {
+            let mass: f64 = subset.iter().map(|&i| sm.p[(i, j)]).sum();
+            for &i in &subset {
+                let d = DVector::from_fn(k, |l, _| (o.nodes[(i, l)] - e[(l, j)]) * o.kappa[(l, j)]);
+                want += &d * d.transpose() * (sm.p[(i, j)] / mass / jn as f64);
+            }
+        }
+        let got = subset_hessian(o, &gt, &sm.p, &e, 1.0 / jn as f64);
+        assert!(
+            (&got - &want).amax() < 1e-13 * want.amax(),
+            "{got} vs {want}"
+        );
+        assert!(want.amax() > 1e-3);
     }
 
     #[test]
