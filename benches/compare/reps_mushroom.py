@@ -73,17 +73,17 @@ def main():
     rewards = np.array(batch["rewards"])
     d = thetas.shape[1]
 
-    class Agent:  # the two attributes REPS._update reads
+    class State:  # the two attributes REPS._update reads
         pass
 
-    agent = Agent()
-    agent._eps = lambda: batch["epsilon"]
-    agent.distribution = Dist(np.zeros(d), np.eye(d))
+    state = State()
+    state._eps = lambda: batch["epsilon"]
+    state.distribution = Dist(np.zeros(d), np.eye(d))
     times = []
     for _ in range(repeats):
         j = rewards.copy()  # _update shifts Jep in place
         t = time.perf_counter()
-        REPS._update(agent, j, thetas)
+        REPS._update(state, j, thetas)
         times.append(time.perf_counter() - t)
     print(
         json.dumps(
