@@ -1,0 +1,98 @@
+"""The Quality-Diversity comparison harness (python/benchmarks/qd) on a tiny budget."""
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import ribs  # noqa: F401  (the test extra installs pyribs, so CI runs these tests)
+
+
+QD = Path(__file__).resolve().parents[1] / "benchmarks" / "qd"
+sys.path.insert(0, str(QD))
+
+import qd_compare  # noqa: E402
+from qd_methods import Result  # noqa: E402
+from qd_score import score  # noqa: E402
+from qd_tasks import Problem, arm, arm_simulate  # noqa: E402
+
+
+def _toy_problem():
+    return Problem(
+        name="toy",
+        dim=2,
+        mean0=np.zeros(2),
+        std0=np.ones(2),
+        lower=np.zeros(2),
+        upper=np.ones(2),
+        evaluate=lambda t, s, i: (-np.sum(t**2, axis=1), t),
+        iterations=1,
+        population=10,
+        beta=1.0,
+        epsilon=0.5,
+        sigma0=1.0,
+    )
+
+
+def test_scoring_counts_cells_and_qd_score_by_hand():
+    p = _toy_problem()
+    # Two points in one cell (the better one is kept), one in another, one outside the box
+    # and one on its boundary (a failed rollout's stand-in): both left out.
+    out = np.array([[0.01, 0.01], [0.015, 0.012], [0.51, 0.51], [1.5, 0.5], [0.3, 0.0]])
+    a = Result("a", out.copy(), np.array([-1.0, -0.5, -2.0, 0.0, 0.0]), out, 5, 0.0)
+    b = Result("b", out[:1].copy(), np.array([-3.0]), out[:1], 1, 0.0)
+    rows = {r["method"]: r for r in score(p, [a, b], r0=-3.0)}
+    # Offset: the lowest reward of any solution (−3); best over elites: −0.5.
+    assert rows["a"]["offset"] == -3.0
+    assert rows["a"]["best_any"] == -0.5
+    assert rows["a"]["coverage"] == pytest.approx(2 / 2500)
+    assert rows["a"]["qd_score"] == pytest.approx((-0.5 + 3) + (-2.0 + 3))
+    assert rows["b"]["qd_score"] == pytest.approx(0.0)
+    # Good at 10 %: R ≥ −0.5 − 0.1·(−0.5 + 3) = −0.75: one elite of a, none of b.
+    assert rows["a"]["good_cells_0.1"] == 1
+    assert rows["b"]["good_cells_0.1"] == 0
+    assert np.isnan(rows["a"]["good_knn_entropy_0.1"])  # fewer than 5 good elites
+
+
+def test_arm_matches_the_tutorials_forward_kinematics():
+    objs, meas = arm_simulate(np.zeros((1, 12)))
+    assert objs[0] == 0.0 and meas[0] == pytest.approx([12.0, 0.0])
+    t = np.zeros((1, 12))
+    t[0, 0] = np.pi / 2
+    _, meas = arm_simulate(t)
+    assert meas[0] == pytest.approx([0.0, 12.0], abs=1e-12)
+    assert arm().budget == 105_000
+
+
+def test_the_harness_runs_every_method_and_is_reproducible(tmp_path):
+    args = ["--tiny", "--no-figures", "--problems", "reaching", "table-tennis", "arm"]
+    assert qd_compare.main(args + ["--out", str(tmp_path / "a")]) == 0
+    assert qd_compare.main(args + ["--out", str(tmp_path / "b")]) == 0
+    a = json.loads((tmp_path / "a" / "scores.json").read_text())
+    b = json.loads((tmp_path / "b" / "scores.json").read_text())
+    assert len(a) == 3 * len(qd_compare.METHODS)
+    for ra, rb in zip(a, b):
+        for key in ra:
+            if key != "seconds":
+                assert ra[key] == rb[key] or (ra[key] != ra[key] and rb[key] != rb[key]), key
+        assert 0.0 < ra["coverage"] <= 1.0
+        assert ra["qd_score"] >= 0.0
+        assert ra["rollouts"] >= ra["budget_rollouts"]
+    table = (tmp_path / "a" / "table.md").read_text()
+    assert "MAP-Elites" in table and "Empowered Skills" in table
+
+
+def test_the_harness_keeps_finished_rows(tmp_path, capsys):
+    args = ["--tiny", "--no-figures", "--problems", "arm", "--methods", "reps", "--out", str(tmp_path)]
+    assert qd_compare.main(args) == 0
+    first = (tmp_path / "scores.json").read_text()
+    capsys.readouterr()
+    assert qd_compare.main(args) == 0
+    assert "arm quick seed" not in capsys.readouterr().out  # nothing re-run
+    assert (tmp_path / "scores.json").read_text() == first
+
+
+def test_bad_seeds_are_refused():
+    with pytest.raises(SystemExit):
+        qd_compare.parse(["--seeds", "-1"])
