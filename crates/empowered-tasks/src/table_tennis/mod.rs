@@ -28,6 +28,7 @@
 //! ```
 
 pub mod episode;
+pub mod opponent;
 pub mod physics;
 pub mod player;
 pub mod robot;
