@@ -36,6 +36,7 @@ pub mod more;
 pub mod outcome;
 pub mod reps;
 pub mod rng;
+pub mod selector;
 mod vexp;
 
 pub use algorithm::{

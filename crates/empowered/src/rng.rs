@@ -52,4 +52,6 @@ pub mod domain {
     pub const TELL: u64 = 2;
     /// Rollout noise inside a task.
     pub const ROLLOUT: u64 = 3;
+    /// Skill choices of a higher-level policy (`selector`).
+    pub const SELECT: u64 = 4;
 }
