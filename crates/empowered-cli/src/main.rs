@@ -192,6 +192,10 @@ enum Which {
     /// Contextual REPS vs contextual Empowered Skills on contextual reaching and table
     /// tennis (docs/contextual.md); `--no-baselines` does not apply (there are none).
     Contextual(ReproduceArgs),
+    /// Skills against an opponent who learns where the returns land: REPS and Empowered
+    /// Skills, a skill library with a uniform pick, EXP3.S and the minimax strategy
+    /// (docs/opponent.md); `--no-baselines` does not apply.
+    Opponent(ReproduceArgs),
 }
 
 #[derive(Args)]
@@ -429,6 +433,12 @@ fn run() -> Result<()> {
                 let opts = args.options("results/contextual")?;
                 let start = std::time::Instant::now();
                 let report = reproduce::contextual::reproduce(&opts)?;
+                print_report(&report, start);
+            }
+            Which::Opponent(args) => {
+                let opts = args.options("results/opponent")?;
+                let start = std::time::Instant::now();
+                let report = reproduce::opponent::reproduce(&opts)?;
                 print_report(&report, start);
             }
         },

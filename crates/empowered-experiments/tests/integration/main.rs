@@ -5,6 +5,7 @@
 mod contextual_repro;
 mod fuzz;
 mod offline_contextual;
+mod opponent_repro;
 mod reaching_repro;
 mod report_browser;
 mod table_tennis_repro;
