@@ -142,6 +142,13 @@ impl Gaussian {
         &self.chol
     }
 
+    /// The lower Cholesky factor L as rows of plain vectors (zeros above the diagonal).
+    pub fn cholesky_rows(&self) -> Vec<Vec<f64>> {
+        (0..self.dim())
+            .map(|i| self.chol.row(i).iter().copied().collect())
+            .collect()
+    }
+
     /// Σ as rows of plain vectors.
     pub fn cov_rows(&self) -> Vec<Vec<f64>> {
         (0..self.dim())

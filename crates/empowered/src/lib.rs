@@ -26,6 +26,7 @@
 pub mod algorithm;
 pub mod budget;
 pub mod cmaes;
+mod conditioning;
 pub mod contextual;
 pub mod dual;
 pub mod empowered;

@@ -128,7 +128,14 @@ pub(crate) fn refit(
     }
     let (new, fit) =
         Gaussian::weighted_fit_with_reference(thetas, weights, floor, dist, reference)?;
-    report.covariance_floor_applied = fit.floor_applied;
+    let (new, tau) = new.with_factorization_margin(reference)?;
+    report.covariance_floor_applied = fit.floor_applied || tau > 0.0;
+    if tau > 0.0 {
+        report.notes.push(format!(
+            "τ·Σ_ref with τ = {tau:.1e} was added to the fitted covariance so that every \
+             Cholesky implementation factors it"
+        ));
+    }
     report.covariance_floor_directions = fit.floored_directions;
     if fit.floor_applied {
         report.notes.push(format!(
@@ -232,6 +239,7 @@ impl Reps {
     /// Starts from `initial` with validated hyper-parameters.
     pub fn new(initial: Gaussian, config: RepsConfig) -> Result<Self, Error> {
         config.validate()?;
+        initial.check_reference_condition("the initial distribution")?;
         Ok(Reps {
             config,
             state: GaussianSearch::new(initial),

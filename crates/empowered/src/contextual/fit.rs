@@ -206,7 +206,9 @@ pub(crate) fn fit_conditional(
         &old.noise,
         reference,
         &mut report,
-    )?;
+    )?
+    .with_factorization_margin(reference)?
+    .0;
     let fit = ConditionalFit {
         effective_sample_size: n_eff,
         normaliser: norm,

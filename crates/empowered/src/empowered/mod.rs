@@ -396,6 +396,7 @@ impl EmpoweredSkills {
         config: EmpoweredConfig,
     ) -> Result<Self, Error> {
         config.validate()?;
+        initial.check_reference_condition("the initial distribution")?;
         if let OutcomeSpace::Finite { categories } = space {
             if categories < 2 {
                 return Err(Error::param(
