@@ -13,6 +13,7 @@ pub use super::features::{JointFeatureConfig, JointFeatures};
 use super::reps::{
     check_sigma0, check_tolerance, report_solution, solver_options, standardized_value_features,
 };
+use super::state::CoreState;
 use super::{
     fit_conditional, reference_from_chol, report_fit, ContextFeatures, ContextualBatch,
     ContextualSearchAlgorithm, FeatureMap, FitRegularizer, LinearGaussianPolicy,
@@ -534,6 +535,9 @@ impl ContextualEmpoweredSkills {
         config: ContextualEmpoweredConfig,
     ) -> Result<Self, Error> {
         config.validate()?;
+        initial
+            .noise
+            .check_reference_condition("the initial policy")?;
         let sigma0_chol = initial.noise.cholesky_factor().clone();
         Ok(ContextualEmpoweredSkills {
             value_features: Arc::new(config.value_features),
@@ -560,6 +564,55 @@ impl ContextualEmpoweredSkills {
     /// The joint features of the last update.
     pub fn last_features(&self) -> Option<&JointFeatures> {
         self.last_features.as_ref()
+    }
+}
+
+/// The serialised form of [`ContextualEmpoweredSkills`] (see the `state` module's notes).
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ContextualEmpoweredState {
+    config: ContextualEmpoweredConfig,
+    region: BoxRegion,
+    core: CoreState,
+}
+
+/// Serialises the whole state but `last_features`; fails for a user-supplied feature map.
+impl Serialize for ContextualEmpoweredSkills {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let core = CoreState::new(
+            &self.policy,
+            &self.sigma0_chol,
+            self.value_features.as_ref(),
+            self.iteration,
+        )
+        .map_err(serde::ser::Error::custom)?;
+        ContextualEmpoweredState {
+            config: self.config.clone(),
+            region: self.region.clone(),
+            core,
+        }
+        .serialize(s)
+    }
+}
+
+impl<'de> Deserialize<'de> for ContextualEmpoweredSkills {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let state = ContextualEmpoweredState::deserialize(d)?;
+        let restore = || -> Result<Self, Error> {
+            state.config.validate()?;
+            let iteration = state.core.iteration;
+            let (policy, sigma0_chol, value_features) = state.core.restore()?;
+            Ok(ContextualEmpoweredSkills {
+                config: state.config,
+                region: state.region,
+                policy,
+                sigma0_chol,
+                value_features,
+                iteration,
+                last_features: None,
+            })
+        };
+        restore().map_err(serde::de::Error::custom)
     }
 }
 

@@ -39,6 +39,7 @@ mod features;
 mod fit;
 mod policy;
 pub mod reps;
+mod state;
 
 use crate::algorithm::UpdateReport;
 use crate::error::Error;
@@ -56,6 +57,7 @@ pub use self::features::{JointFeatureConfig, JointFeatures};
 pub use self::reps::{
     contextual_reps_update, contextual_reps_update_with, ContextualReps, ContextualRepsConfig,
 };
+pub use self::state::PolicyRepr;
 
 /// A contextual search algorithm behind ask/tell.
 pub trait ContextualSearchAlgorithm: Send {

@@ -18,6 +18,11 @@ pub trait FeatureMap: Send + Sync + Debug {
     fn dim(&self, context_dim: usize) -> usize;
     /// The features of `context`, written into `out` (length `dim(context.len())`).
     fn features_into(&self, context: &[f64], out: &mut [f64]);
+    /// The built-in map this is, if any: what a serialised policy records (a
+    /// user-supplied map keeps the default `None`, and its policy does not serialise).
+    fn builtin(&self) -> Option<ContextFeatures> {
+        None
+    }
 }
 
 /// The built-in context features.
@@ -58,6 +63,9 @@ impl FeatureMap for ContextFeatures {
                 }
             }
         }
+    }
+    fn builtin(&self) -> Option<ContextFeatures> {
+        Some(*self)
     }
 }
 

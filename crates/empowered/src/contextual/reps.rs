@@ -8,6 +8,7 @@ use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
 use super::dual::{ContextualDual, ContextualSolution};
+use super::state::CoreState;
 use super::{
     feature_matrix, fit_conditional, reference_from_chol, report_fit, ContextFeatures,
     ContextualBatch, ContextualSearchAlgorithm, FeatureMap, FitRegularizer, LinearGaussianPolicy,
@@ -266,6 +267,9 @@ impl ContextualReps {
     /// Starts from `initial`, whose covariance becomes the Σ₀ of the covariance floor.
     pub fn new(initial: LinearGaussianPolicy, config: ContextualRepsConfig) -> Result<Self, Error> {
         config.validate()?;
+        initial
+            .noise
+            .check_reference_condition("the initial policy")?;
         let sigma0_chol = initial.noise.cholesky_factor().clone();
         Ok(ContextualReps {
             policy: initial,
@@ -285,6 +289,51 @@ impl ContextualReps {
     pub fn with_value_features(mut self, map: Arc<dyn FeatureMap>) -> Self {
         self.value_features = map;
         self
+    }
+}
+
+/// The serialised form of [`ContextualReps`] (see the `state` module's notes).
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ContextualRepsState {
+    config: ContextualRepsConfig,
+    core: CoreState,
+}
+
+/// Serialises the whole state; fails for a user-supplied feature map.
+impl Serialize for ContextualReps {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let core = CoreState::new(
+            &self.policy,
+            &self.sigma0_chol,
+            self.value_features.as_ref(),
+            self.iteration,
+        )
+        .map_err(serde::ser::Error::custom)?;
+        ContextualRepsState {
+            config: self.config.clone(),
+            core,
+        }
+        .serialize(s)
+    }
+}
+
+impl<'de> Deserialize<'de> for ContextualReps {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let state = ContextualRepsState::deserialize(d)?;
+        let restore = || -> Result<Self, Error> {
+            state.config.validate()?;
+            let iteration = state.core.iteration;
+            let (policy, sigma0_chol, value_features) = state.core.restore()?;
+            Ok(ContextualReps {
+                config: state.config,
+                policy,
+                sigma0_chol,
+                value_features,
+                iteration,
+            })
+        };
+        restore().map_err(serde::de::Error::custom)
     }
 }
 
