@@ -105,6 +105,28 @@ pub(crate) fn read_rows(
         .collect())
 }
 
+/// A `d` × `d` matrix as rows, with the expected shape in the error.
+pub(crate) fn read_square(name: &str, obj: &Bound<'_, PyAny>, d: usize) -> PyResult<Vec<Vec<f64>>> {
+    let a = read_array(name, obj)?;
+    let view = a.as_array();
+    if view.shape() != [d, d] {
+        return Err(value_error(format!(
+            "{name} has shape {}, expected ({d}, {d}) for a mean of length {d}",
+            shape_str(view.shape())
+        )));
+    }
+    Ok(view
+        .outer_iter()
+        .map(|row| row.iter().copied().collect())
+        .collect())
+}
+
+/// A size or count from Python: refuses a negative one with a `ValueError` (an unsigned
+/// parameter would answer `OverflowError: can't convert negative int to unsigned`).
+pub(crate) fn size(name: &str, v: i64) -> PyResult<usize> {
+    usize::try_from(v).map_err(|_| value_error(format!("{name} must be ≥ 0, got {v}")))
+}
+
 /// A vector, of length `len` when given.
 pub(crate) fn read_vector(
     name: &str,

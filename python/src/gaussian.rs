@@ -1,8 +1,8 @@
 //! `Gaussian`, the search distribution every algorithm takes and returns.
 
 use crate::convert::{
-    check_alloc, from_state, matrix_to_array, read_rows, read_vector, reduce, rows_to_array,
-    to_state, value_error, vec_to_array, Reduced,
+    check_alloc, from_state, matrix_to_array, read_square, read_vector, reduce, rows_to_array,
+    size, to_state, value_error, vec_to_array, Reduced,
 };
 use empowered::{Gaussian as RsGaussian, GaussianRepr};
 use numpy::{PyArray1, PyArray2};
@@ -20,7 +20,8 @@ impl Gaussian {
     #[new]
     fn new(mean: &Bound<'_, PyAny>, cov: &Bound<'_, PyAny>) -> PyResult<Self> {
         let mean = read_vector("mean", mean, None)?;
-        let cov = read_rows("cov", cov, Some(mean.len()))?;
+        let d = mean.len();
+        let cov = read_square("cov", cov, d)?;
         let inner = RsGaussian::from_rows(mean, &cov).map_err(value_error)?;
         Ok(Gaussian { inner })
     }
@@ -57,6 +58,12 @@ impl Gaussian {
         matrix_to_array(py, self.inner.cov())
     }
 
+    /// The lower Cholesky factor L of `cov` (cov = L Lᵀ), as the library holds it.
+    #[getter]
+    fn cholesky<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        matrix_to_array(py, self.inner.cholesky_factor())
+    }
+
     /// Differential entropy in nats.
     fn entropy(&self) -> f64 {
         self.inner.entropy()
@@ -86,9 +93,10 @@ impl Gaussian {
     fn sample<'py>(
         &self,
         py: Python<'py>,
-        n: usize,
+        n: i64,
         seed: u64,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let n = size("n", n)?;
         check_alloc(n, self.inner.dim(), "sample")?;
         let rows = empowered::sample_population(&self.inner, n, seed, 0);
         Ok(rows_to_array(py, &rows, self.inner.dim()))

@@ -1,6 +1,6 @@
 //! Entropy estimates of point sets.
 
-use crate::convert::{read_rows, value_error};
+use crate::convert::{read_rows, size, value_error};
 use pyo3::prelude::*;
 
 fn read_points(points: &Bound<'_, PyAny>) -> PyResult<Vec<Vec<f64>>> {
@@ -33,7 +33,8 @@ pub(crate) fn gaussian_entropy(py: Python<'_>, points: &Bound<'_, PyAny>) -> PyR
 /// Kozachenko–Leonenko k-nearest-neighbour entropy estimate (nats); needs N > k ≥ 1.
 #[pyfunction]
 #[pyo3(signature = (points, k=3))]
-pub(crate) fn knn_entropy(py: Python<'_>, points: &Bound<'_, PyAny>, k: usize) -> PyResult<f64> {
+pub(crate) fn knn_entropy(py: Python<'_>, points: &Bound<'_, PyAny>, k: i64) -> PyResult<f64> {
+    let k = size("k", k)?;
     let p = read_points(points)?;
     if k == 0 || p.len() <= k {
         return Err(value_error(format!(

@@ -1,9 +1,10 @@
 //! `UpdateReport`, what every `tell` returns, and the detached call that makes one.
 
-use crate::convert::{to_python, value_error, vec_to_array};
+use crate::convert::{to_python, value_error, vec_to_array, Reduced};
 use empowered::UpdateReport as RsReport;
 use numpy::PyArray1;
 use pyo3::prelude::*;
+use pyo3::types::PyTuple;
 
 /// What one `tell` did: multipliers, the achieved KL, the solver's status, entropies.
 #[pyclass(module = "empowered._core", name = "UpdateReport", frozen)]
@@ -52,6 +53,10 @@ copied_getters!(
     entropy_before: f64,
     entropy_after: f64,
     covariance_floor_applied: bool,
+    /// How many eigen-directions of the fit the covariance floor raised.
+    covariance_floor_directions: usize,
+    /// Whether the dual was re-solved on a grid refined around the outcomes.
+    quadrature_refined: bool,
     effective_sample_size: Option<f64>,
 );
 
@@ -89,9 +94,34 @@ impl UpdateReport {
     fn notes(&self) -> Vec<String> {
         self.inner.notes.clone()
     }
+    /// Termination criteria that hold after this update (CMA-ES: "tolfun", "tolx",
+    /// "conditioncov", "stagnation"); empty while the search should go on.
+    #[getter]
+    fn termination(&self) -> Vec<String> {
+        self.inner.termination.clone()
+    }
     /// Every field as a plain dict (lists for arrays), as the CLI writes it to JSON.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         to_python(py, &self.inner)
+    }
+    /// The report from its `to_dict()` (pickling goes through this, so NaN and infinite
+    /// fields survive, which JSON would not carry).
+    #[staticmethod]
+    fn _from_dict(state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let inner = pythonize::depythonize(state)
+            .map_err(|e| value_error(format!("invalid pickled state: {e}")))?;
+        Ok(UpdateReport { inner })
+    }
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Reduced<'py>> {
+        let py = slf.py();
+        let ctor = slf.get_type().getattr("_from_dict")?;
+        let args = PyTuple::new(py, [to_python(py, &slf.get().inner)?])?;
+        Ok((ctor, args))
+    }
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other
+            .cast::<UpdateReport>()
+            .is_ok_and(|o| o.get().inner == self.inner)
     }
     fn __repr__(&self) -> String {
         format!(

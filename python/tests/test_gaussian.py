@@ -68,10 +68,23 @@ def test_bad_calls():
         g.kl(em.Gaussian.isotropic([0.0], 1.0))
     with pytest.raises(ValueError, match="exceed"):
         g.sample(2**40)
-    with pytest.raises(OverflowError):
+    with pytest.raises(ValueError, match=r"n must be ≥ 0, got -1"):
         g.sample(-1)
     with pytest.raises(ValueError, match="positive"):
         em.Gaussian.isotropic([0.0], -1.0)
+
+
+def test_shape_messages_name_the_expected_shape():
+    with pytest.raises(ValueError, match=r"cov has shape \(2, 2\), expected \(3, 3\) for a mean of length 3"):
+        em.Gaussian(np.zeros(3), np.eye(2))
+    with pytest.raises(ValueError, match=r"cov has shape \(3,\), expected \(3, 3\)"):
+        em.Gaussian(np.zeros(3), np.ones(3))
+
+
+def test_cholesky_factor_is_the_one_numpy_computes():
+    g = em.Gaussian([0.5, 1.0], [[2.0, 0.5], [0.5, 1.0]])
+    np.testing.assert_allclose(g.cholesky, np.linalg.cholesky(g.cov), rtol=1e-14)
+    np.testing.assert_array_equal(np.triu(g.cholesky, 1), 0)
 
 
 def test_pickle_round_trip():
