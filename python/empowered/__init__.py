@@ -16,37 +16,50 @@ share the base class :class:`SearchAlgorithm`, the contextual ones (``ask(contex
 >>> report.kl <= 0.5 * (1 + 1e-9)
 True
 
+Like pycma: ``stop()`` returns the criteria that hold, ``result`` the best sample seen,
+``optimize(function, iterations=..., callback=...)`` runs the loop, and :class:`Logger`
+writes the learning curves (JSONL or CSV) and plots them. Unlike pycma, rewards are
+*maximised* by default; ``minimize=True`` minimises.
+
 Submodules: :mod:`empowered.tasks` (reaching, table tennis), :mod:`empowered.metrics`
 (entropy estimates) and :mod:`empowered.ray` (population evaluation on Ray; needs the
 ``ray`` extra and is imported only when used).
 """
 
-from ._core import (
+from ._core import Gaussian, UpdateReport, __version__
+from ._search import (
     CmaEs,
     ContextualEmpoweredSkills,
     ContextualReps,
     ContextualSearchAlgorithm,
     EmpoweredSkills,
-    Gaussian,
     More,
     Reps,
+    Result,
     SearchAlgorithm,
-    UpdateReport,
-    __version__,
+    default_population_size,
 )
+from .logger import Logger
 from . import metrics, tasks
 
+# The public algorithm classes, for the tests and tools that iterate over them.
+ALGORITHMS = (Reps, More, CmaEs, EmpoweredSkills, ContextualReps, ContextualEmpoweredSkills)
+
 __all__ = [
+    "ALGORITHMS",
     "CmaEs",
     "ContextualEmpoweredSkills",
     "ContextualReps",
     "ContextualSearchAlgorithm",
     "EmpoweredSkills",
     "Gaussian",
+    "Logger",
     "More",
     "Reps",
+    "Result",
     "SearchAlgorithm",
     "UpdateReport",
+    "default_population_size",
     "metrics",
     "tasks",
     "ray",

@@ -8,6 +8,7 @@ import numpy.typing as npt
 ArrayLike = npt.ArrayLike
 F64 = npt.NDArray[np.float64]
 _A = TypeVar("_A", bound="SearchAlgorithm")
+_C = TypeVar("_C", bound="ContextualSearchAlgorithm")
 
 __version__: str
 
@@ -25,6 +26,9 @@ class Gaussian:
     def mean(self) -> F64: ...
     @property
     def cov(self) -> F64: ...
+    @property
+    def cholesky(self) -> F64:
+        """The lower Cholesky factor L of ``cov`` (cov = L Lᵀ), as the library holds it."""
     def entropy(self) -> float:
         """Differential entropy in nats."""
     def kl(self, other: "Gaussian") -> float:
@@ -82,7 +86,16 @@ class UpdateReport:
     def weights(self) -> F64: ...
     @property
     def notes(self) -> List[str]: ...
+    @property
+    def termination(self) -> List[str]:
+        """Termination criteria that hold after this update (CMA-ES); empty otherwise."""
+    @property
+    def covariance_floor_directions(self) -> int: ...
+    @property
+    def quadrature_refined(self) -> bool: ...
     def to_dict(self) -> Dict[str, Any]: ...
+    @staticmethod
+    def _from_dict(state: Any) -> "UpdateReport": ...
 
 class SearchAlgorithm:
     """The base class of the episodic algorithms (not constructible itself): ask/tell over a
@@ -177,6 +190,8 @@ class ContextualSearchAlgorithm:
     def name(self) -> str: ...
     @property
     def config(self) -> Dict[str, Any]: ...
+    def copy(self: _C) -> _C:
+        """An independent copy of the whole state."""
 
 class ContextualReps(ContextualSearchAlgorithm):
     """Contextual REPS with the policy π(θ | c) = N(a + A·φ(c), Σ), φ "linear" or

@@ -4,8 +4,9 @@
 //! and `ContextualEmpoweredSkills` add their constructor and their `tell`'s signature.
 
 use crate::convert::{
-    check_alloc, class_repr, config_from, matrix_to_array, read_box, read_rows, read_vector,
-    rows_to_array, subclass, tell_method, to_python, value_error, vec_to_array,
+    check_alloc, class_repr, config_from, from_state, matrix_to_array, read_box, read_rows,
+    read_vector, reduce, rows_to_array, subclass, tell_method, to_python, to_state, value_error,
+    vec_to_array, Reduced,
 };
 use crate::gaussian::Gaussian;
 use crate::report::{tell_detached, UpdateReport};
@@ -22,9 +23,13 @@ use pyo3::PyClassInitializer;
 use std::sync::Arc;
 
 /// What the base class needs of the Rust algorithm beyond the Rust trait: its inherent
-/// `config()`.
+/// `config()`, the serde state, a clone, and the Python subclass that wraps it.
 pub(crate) trait Contextual: RsContextualSearchAlgorithm + Sync {
     fn config_py<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>>;
+    fn state(&self) -> PyResult<Vec<u8>>;
+    fn boxed_clone(&self) -> Box<dyn Contextual>;
+    /// `self` in a new object of its Python subclass.
+    fn into_object(self: Box<Self>, py: Python<'_>) -> PyResult<Py<PyAny>>;
 }
 
 /// The base class of the contextual algorithms (not constructible itself): a
@@ -141,6 +146,20 @@ impl PyContextualSearchAlgorithm {
     fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         self.inner.config_py(py)
     }
+    /// An independent copy of the whole state (cheaper than a pickle round trip).
+    fn copy(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        self.inner.boxed_clone().into_object(py)
+    }
+    fn __copy__(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        self.copy(py)
+    }
+    fn __deepcopy__(&self, py: Python<'_>, _memo: &Bound<'_, PyAny>) -> PyResult<Py<PyAny>> {
+        self.copy(py)
+    }
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Reduced<'py>> {
+        let state = slf.borrow().inner.state()?;
+        reduce(slf.as_any(), state)
+    }
     fn __repr__(slf: &Bound<'_, Self>) -> PyResult<String> {
         let alg = &slf.borrow().inner;
         let fields = [
@@ -180,6 +199,23 @@ macro_rules! contextual_class {
         impl Contextual for $rs {
             fn config_py<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
                 to_python(py, self.config())
+            }
+            fn state(&self) -> PyResult<Vec<u8>> {
+                to_state(self)
+            }
+            fn boxed_clone(&self) -> Box<dyn Contextual> {
+                Box::new(self.clone())
+            }
+            fn into_object(self: Box<Self>, py: Python<'_>) -> PyResult<Py<PyAny>> {
+                Ok(Py::new(py, $py::init(*self))?.into_any())
+            }
+        }
+
+        #[pymethods]
+        impl $py {
+            #[staticmethod]
+            fn _from_state(py: Python<'_>, state: &[u8]) -> PyResult<Py<Self>> {
+                Py::new(py, Self::init(from_state::<$rs>(state)?))
             }
         }
     };

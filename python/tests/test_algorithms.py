@@ -244,20 +244,20 @@ def test_time_ask_tell_checks_its_input(dist):
 
     es = make_all(dist)["empowered"]
     thetas = es.copy().ask()
-    times = _core._time_ask_tell(es, toy_rewards(thetas), thetas[:, :2], repeats=2)
+    times = _core._time_ask_tell(es._core, toy_rewards(thetas), thetas[:, :2], repeats=2)
     assert len(times) == 2 and all(t > 0 for t in times)
     reps = make_all(dist)["reps"]
     with pytest.raises(ValueError, match="takes no outcomes"):
-        _core._time_ask_tell(reps, toy_rewards(thetas), thetas[:, :2])
+        _core._time_ask_tell(reps._core, toy_rewards(thetas), thetas[:, :2])
     with pytest.raises(ValueError, match=r"rewards has shape \(11,\), expected \(12,\)"):
-        _core._time_ask_tell(reps, toy_rewards(thetas)[:-1])
+        _core._time_ask_tell(reps._core, toy_rewards(thetas)[:-1])
     with pytest.raises(TypeError):
         _core._time_ask_tell(dist, toy_rewards(thetas))
 
 
 def test_corrupt_state_is_a_value_error():
     with pytest.raises(ValueError, match="invalid pickled state"):
-        em.Reps._from_state(b"{not json")
+        em._core.Reps._from_state(b"{not json")
 
 
 def test_import_does_not_import_ray(tmp_path):
