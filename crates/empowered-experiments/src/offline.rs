@@ -96,6 +96,8 @@ fn default_epsilon() -> f64 {
 pub struct UpdateOutput {
     /// The updated distribution.
     pub distribution: GaussianRepr,
+    /// The lower Cholesky factor L of the updated covariance (Σ = L·Lᵀ), by rows.
+    pub cholesky: Vec<Vec<f64>>,
     /// Normalised weights (sum 1), one per sample.
     pub weights: Vec<f64>,
     /// η in reward units.
@@ -271,6 +273,8 @@ pub fn update_with(input: &UpdateInput, budget: &Budget) -> Result<UpdateOutput,
         )),
         other => other.into(),
     })?;
+    dist.check_reference_condition("`distribution`")
+        .map_err(|e| ExperimentError::UpdateInput(e.to_string()))?;
     let (n, d) = (input.samples.len(), dist.dim());
     // The weighted fit's cost bounds a REPS update; Empowered Skills adds its own below.
     let fit = Cost::words(n as f64 * d as f64 + 4.0 * (d as f64).powi(2))
@@ -362,6 +366,7 @@ pub fn update_with(input: &UpdateInput, budget: &Budget) -> Result<UpdateOutput,
     let (g, rep) = report;
     check_finite_output(&g, &rep, &rewards)?;
     Ok(UpdateOutput {
+        cholesky: g.cholesky_rows(),
         distribution: GaussianRepr::from(g),
         weights: rep.weights.clone(),
         eta: rep.eta.unwrap_or(0.0),

@@ -97,6 +97,8 @@ fn default_value_features() -> ContextFeatures {
 pub struct ContextualUpdateOutput {
     /// The updated policy.
     pub policy: PolicyIn,
+    /// The lower Cholesky factor L of the updated policy covariance (Σ = L·Lᵀ), by rows.
+    pub cholesky: Vec<Vec<f64>>,
     /// Normalised weights, one per sample.
     pub weights: Vec<f64>,
     /// η in reward units.
@@ -192,10 +194,17 @@ pub fn update_contextual(
         Some(rows) => matrix(rows, "initial_cov", (d, d))?,
         None => cov,
     };
-    let l0 = sigma0
-        .cholesky()
-        .ok_or_else(|| bad("initial_cov must be symmetric positive definite"))?
-        .l();
+    let reference = empowered::Gaussian::new(DVector::zeros(d), sigma0).map_err(|e| {
+        bad(format!(
+            "initial_cov must be symmetric positive definite ({e})"
+        ))
+    })?;
+    reference
+        .check_reference_condition(
+            "the reference covariance (`initial_cov`, or `policy.cov` without it)",
+        )
+        .map_err(|e| bad(e.to_string()))?;
+    let l0 = reference.cholesky_factor().clone();
     let thetas: Vec<Vec<f64>> = input.samples.iter().map(|s| s.theta.clone()).collect();
     let rewards: Vec<f64> = input.samples.iter().map(|s| s.reward).collect();
     let (new, report) = match input.algorithm.as_str() {
@@ -272,7 +281,9 @@ pub fn update_contextual(
             .map(|i| m.row(i).iter().copied().collect())
             .collect()
     };
+    let cholesky = rows(&new.conditional(&vec![0.0; dc])?.cholesky_factor().clone());
     Ok(ContextualUpdateOutput {
+        cholesky,
         policy: PolicyIn {
             offset: new.offset().as_slice().to_vec(),
             gain: rows(new.gain()),

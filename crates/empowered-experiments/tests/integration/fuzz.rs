@@ -358,7 +358,8 @@ fn check_answer(input: &UpdateInput, out: &UpdateOutput) -> Result<(), String> {
     if out.weights.len() != input.samples.len() {
         return Err("one weight per sample".into());
     }
-    Gaussian::try_from(repr.clone()).map_err(|e| format!("covariance not SPD: {e}"))?;
+    let g = Gaussian::try_from(repr.clone()).map_err(|e| format!("covariance not SPD: {e}"))?;
+    check_factorable(&g, &out.cholesky)?;
     if repr.mean.len() != input.distribution.mean.len() {
         return Err("the answer's dimension differs".into());
     }
@@ -372,6 +373,62 @@ fn check_answer(input: &UpdateInput, out: &UpdateOutput) -> Result<(), String> {
     }
     if !v["report"]["gaussian_kl"].is_number() {
         return Err("`report.gaussian_kl` is not a number".into());
+    }
+    Ok(())
+}
+
+/// LAPACK's unblocked Cholesky (dpotf2: left-looking, one dot product per pivot), the
+/// order `numpy.linalg.cholesky` follows; false when a pivot is not positive.
+fn lapack_order_cholesky(a: &[Vec<f64>]) -> bool {
+    let d = a.len();
+    let mut l = vec![vec![0.0; d]; d];
+    for j in 0..d {
+        let ajj = a[j][j] - (0..j).map(|k| l[j][k] * l[j][k]).sum::<f64>();
+        if !(ajj.is_finite() && ajj > 0.0) {
+            return false;
+        }
+        l[j][j] = ajj.sqrt();
+        for i in j + 1..d {
+            let v = a[i][j] - (0..j).map(|k| l[i][k] * l[j][k]).sum::<f64>();
+            l[i][j] = v / l[j][j];
+        }
+    }
+    true
+}
+
+/// Issue 22's property: the returned covariance factors with any Cholesky (Demmel's
+/// sufficient bound holds, and LAPACK's order succeeds), and the answer's `cholesky` is
+/// a lower-triangular factor of it.
+fn check_factorable(g: &Gaussian, l: &[Vec<f64>]) -> Result<(), String> {
+    let cov = g.cov_rows();
+    if !g.factors_safely() {
+        return Err(format!(
+            "κ₂ of the covariance's unit-diagonal form is {:e}, above the factorisation bound {:e}",
+            g.scaled_condition_number(),
+            Gaussian::max_factorization_condition(g.dim())
+        ));
+    }
+    if !lapack_order_cholesky(&cov) {
+        return Err("LAPACK's Cholesky order fails on the returned covariance".into());
+    }
+    let d = cov.len();
+    if l.len() != d || l.iter().any(|r| r.len() != d) {
+        return Err("`cholesky` is not d × d".into());
+    }
+    if (0..d).any(|i| !(l[i][i] > 0.0) || (i + 1..d).any(|j| l[i][j] != 0.0)) {
+        return Err("`cholesky` is not lower triangular with a positive diagonal".into());
+    }
+    let scale = cov.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+    for i in 0..d {
+        for j in 0..d {
+            let llt: f64 = (0..d).map(|k| l[i][k] * l[j][k]).sum();
+            if (llt - cov[i][j]).abs() > 1e-12 * d as f64 * scale {
+                return Err(format!(
+                    "L·Lᵀ differs from Σ at ({i}, {j}): {llt:e} vs {:e}",
+                    cov[i][j]
+                ));
+            }
+        }
     }
     Ok(())
 }
@@ -446,6 +503,104 @@ fn the_same_batches_as_json_text_too() {
             Ok(())
         })
         .unwrap();
+}
+
+/// A few samples in many dimensions (issue 22's case: 2–3 samples in 50 dimensions put the
+/// floor at rounding level), from a Σ₀ that is a random rotation of eigenvalues spanning
+/// 10^±k (mostly below the refusal bound): either a clean error (Σ₀ too ill-conditioned)
+/// or a covariance that factors.
+fn rank_deficient_input() -> impl Strategy<Value = UpdateInput> {
+    (
+        10usize..60,
+        2usize..5,
+        prop_oneof![4 => 0.0..4.5f64, 1 => 0.0..150.0f64],
+        any::<bool>(),
+        any::<u64>(),
+    )
+        .prop_map(|(d, n, k, empowered, seed)| {
+            use rand::SeedableRng;
+            let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+            // Q from Gram–Schmidt of a random matrix; Σ₀ = Q·diag(λ)·Qᵀ.
+            let mut q: Vec<Vec<f64>> = Vec::new();
+            while q.len() < d {
+                let mut v: Vec<f64> = (0..d).map(|_| rng.random_range(-1.0..1.0)).collect();
+                for u in &q {
+                    let dot: f64 = v.iter().zip(u).map(|(a, b)| a * b).sum();
+                    v.iter_mut().zip(u).for_each(|(a, b)| *a -= dot * b);
+                }
+                let norm = v.iter().map(|a| a * a).sum::<f64>().sqrt();
+                if norm > 1e-3 {
+                    q.push(v.iter().map(|a| a / norm).collect());
+                }
+            }
+            let lambda: Vec<f64> = (0..d)
+                .map(|i| 10f64.powf(k * (2.0 * i as f64 / (d - 1) as f64 - 1.0)))
+                .collect();
+            let cov = (0..d)
+                .map(|i| {
+                    (0..d)
+                        .map(|j| (0..d).map(|l| q[l][i] * lambda[l] * q[l][j]).sum())
+                        .collect()
+                })
+                .collect();
+            let samples = (0..n)
+                .map(|_| SampleIn {
+                    theta: (0..d).map(|_| rng.random_range(-1.0..1.0)).collect(),
+                    reward: rng.random_range(-1.0..1.0),
+                    outcome: Some(vec![rng.random_range(0.0..1.0)]),
+                })
+                .collect();
+            UpdateInput {
+                algorithm: if empowered { "empowered" } else { "reps" }.into(),
+                epsilon: 0.5,
+                beta: empowered.then_some(1.0),
+                distribution: GaussianRepr {
+                    mean: vec![0.0; d],
+                    cov,
+                },
+                samples,
+                outcome_space: empowered.then(|| BoxIn {
+                    lower: vec![0.0],
+                    upper: vec![1.0],
+                }),
+                categories: None,
+                features: None,
+                feature_count: None,
+                grid_points_per_dim: None,
+                matching: None,
+                seed,
+                iteration: 0,
+            }
+        })
+}
+
+#[test]
+fn few_samples_in_many_dimensions_answer_covariances_numpy_can_factor() {
+    let answers = AtomicUsize::new(0);
+    runner()
+        .run(&rank_deficient_input(), |input| {
+            let ill = Gaussian::try_from(input.distribution.clone())
+                .map(|g| g.condition_number() > Gaussian::max_reference_condition(g.dim()))
+                .unwrap_or(true);
+            match update_with(&input, &fuzz_budget()) {
+                Ok(out) => {
+                    prop_assert!(!ill, "an ill-conditioned Σ₀ was accepted");
+                    answers.fetch_add(1, Ordering::Relaxed);
+                    check_answer(&input, &out).map_err(TestCaseError::fail)?;
+                }
+                Err(e) => {
+                    let msg = e.to_string();
+                    prop_assert!(
+                        ill || msg.contains("condition number") || msg.contains("budget"),
+                        "{msg}"
+                    );
+                }
+            }
+            Ok(())
+        })
+        .unwrap();
+    let ok = answers.load(Ordering::Relaxed);
+    assert!(ok * 4 >= cases() as usize, "only {ok} answers");
 }
 
 const EXAMPLE: &str = include_str!("../../../../examples/update-empowered.json");
