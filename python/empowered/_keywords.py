@@ -110,10 +110,12 @@ Choosing β: β prices one nat of outcome entropy in reward units, so it scales 
 rewards: multiplying the rewards by 10 needs a 10 times larger β for the same trade-off.
 β = 0 is REPS, sample for sample. A useful start is the reward you are willing to give up
 for one more nat of outcome entropy; then check the trade-off in the reports and in
-``metrics.knn_entropy`` of the outcomes. Measured in this repository (docs/reproductions):
-on the reaching task (rewards around −10³…−10⁴) β = 100 keeps ≥ 99 % of REPS's reward
-improvement and raises the outcome entropy by 14 nats, while β = 10⁴ costs most of the
-reward; table tennis (rewards around 15–17) uses β = 1.5–2.5. With a diversity target
+``metrics.knn_entropy`` of the outcomes. Measured in this repository (README,
+docs/reproductions): on the reaching task, whose final rewards are −10³ to −10⁴, β = 100
+and β = 1000 raise the outcome entropy by 14 and 16 nats over REPS and keep ≥ 99 % of its
+reward improvement, while β = 10⁴ loses most of it (−13116 against REPS's −1108); on table
+tennis, whose rewards are 15–17, β = 1.5 keeps REPS's reward within 5 % and β ≥ 4 spreads
+the landings over the whole half at a reward near 2. With a diversity target
 instead of a price, ``diversity_target`` stops the run when the outcome entropy reaches it."""
 
 

@@ -183,6 +183,9 @@ class Logger:
         ax[1].legend(fontsize=8)
         ax[2].plot(x, col("kl"), label="achieved KL")
         ax[2].plot(x, col("epsilon"), label="bound ε", linestyle=":")
+        top = np.nanmax(np.concatenate([col("kl"), col("epsilon")]))
+        if np.isfinite(top) and top > 0:
+            ax[2].set_ylim(0.0, 1.15 * top)  # from 0, so the bound reads as a level
         ax[2].set_xlabel("evaluations")
         ax[2].set_ylabel("KL")
         ax[2].legend(fontsize=8)

@@ -1,19 +1,26 @@
-"""Empowered Skills and REPS on gymnasium's MuJoCo ``Reacher-v5``.
+"""Empowered Skills and REPS on gymnasium's MuJoCo ``Reacher-v5``: two ways to reach.
 
 The policy is an open-loop torque profile: each of the two joints gets
 ``tanh(Σ_k θ_jk ψ_k(t))`` with ``n_basis`` normalised Gaussian bumps ψ_k over the
-50-step episode, so θ has ``2·n_basis`` entries. The reward is the episode return
-(distance to the target plus the control cost, as gymnasium defines it) and the outcome is
-the fingertip position (x, y) at the end of the episode. Both algorithms start from the
-same Gaussian and see the same budget; the plot shows where the final policies put the
-fingertip. REPS converges on one way to reach the target; the outcome-entropy term of
-Empowered Skills keeps a spread of end points, at some cost in return (with the defaults:
-−4.36 against REPS's −3.48, from −36.4 at the start).
+50-step episode, so θ has ``2·n_basis`` entries. As in the thesis's section 5.1, the reward
+is the *final* distance of the fingertip to the target (in cm, negated) minus a control
+cost 0.1·Σ_t ‖a_t‖² (at most 10, the cost of a 10 cm miss), and the outcome is where the *elbow* ends up: a
+two-link arm reaches a point either elbow-up or elbow-down, so the elbow's spread is
+the spread of ways to reach, not of misses. (Rewarding the summed distance and taking
+the fingertip as outcome, as this example did before, let the fingertip swing away in the
+last steps at little cost, and that swing was most of the measured spread.)
+
+Both algorithms start from the same Gaussian and run ``optimize`` for the same budget
+with an :class:`empowered.Logger`; the figure draws the final policies' arm postures,
+and the printout gives the return, the elbow entropy and the share of elbow-up postures.
+The numbers of the current build are in ``docs/reproductions/README.md``.
 
 Any other environment plugs in the same way: write a picklable object with
 ``rollouts(thetas, seed=0, iteration=0, start=0) -> (rewards (N,), outcomes (N, m))``
-(here :class:`ReacherTask`), declare an outcome box, and hand its arrays to ``ask``/``tell``.
-The same object runs on a Ray cluster with ``empowered.ray.evaluate(task, thetas)``.
+(here :class:`ReacherTask`), declare an outcome box, and hand it to ``optimize`` (or to
+``ask``/``tell``). The same object runs on a Ray cluster with
+``empowered.ray.evaluate(task, thetas)``. ``gymnasium_pusher.py`` does the same on
+``Pusher-v5``.
 
 Run::
 
@@ -33,6 +40,10 @@ import numpy as np
 import empowered as em
 
 REACH = 0.21  # link lengths 0.1 + 0.11 m: the fingertip stays in this disc
+UPPER_ARM = 0.1  # the elbow stays on this circle
+# Control cost per step and unit torque², so that the 50 steps cost at most 10 (a miss of
+# 10 cm); gymnasium's own weight, 1, would let the control cost outweigh the distance.
+CONTROL_WEIGHT = 0.1
 
 
 class ReacherTask:
@@ -40,11 +51,12 @@ class ReacherTask:
 
     Every episode starts from ``env.reset(seed=reset_seed)``: the same target and the same
     initial joint noise, so a rollout is a deterministic function of θ. The gymnasium
-    environment is created lazily in each process and is not pickled.
+    environment is created lazily in each process and is not pickled. The outcome box is
+    the square around the elbow's circle.
     """
 
-    outcome_lower = np.array([-REACH, -REACH])
-    outcome_upper = np.array([REACH, REACH])
+    outcome_lower = np.array([-UPPER_ARM, -UPPER_ARM])
+    outcome_upper = np.array([UPPER_ARM, UPPER_ARM])
 
     def __init__(self, n_basis: int = 4, reset_seed: int = 0):
         if n_basis < 1:
@@ -81,65 +93,83 @@ class ReacherTask:
         return env.unwrapped.get_body_com("target")[:2].copy()
 
     def rollout(self, theta: np.ndarray):
+        """(reward, elbow (2,), fingertip (2,)) of one episode."""
         env = self._make_env()
         env.reset(seed=self.reset_seed)
         torques = np.tanh(self.basis @ np.asarray(theta, dtype=np.float64).reshape(2, -1).T)
-        total = 0.0
+        control = 0.0
         for a in torques:
-            _, reward, terminated, truncated, _ = env.step(a)
-            total += float(reward)
+            _, _, terminated, truncated, _ = env.step(a)
+            control -= CONTROL_WEIGHT * float(a @ a)
             if terminated or truncated:
                 break
-        tip = env.unwrapped.get_body_com("fingertip")[:2].copy()
-        return total, tip
+        u = env.unwrapped
+        tip = u.get_body_com("fingertip")[:2].copy()
+        elbow = u.data.body("body1").xpos[:2].copy()  # the frame of link 2 sits at the elbow
+        distance = float(np.linalg.norm(tip - u.get_body_com("target")[:2]))
+        return -100.0 * distance + control, elbow, tip
 
     def rollouts(self, thetas, seed: int = 0, iteration: int = 0, start: int = 0):
         # The episodes are deterministic, so seed/iteration/start do not change them; they
         # are accepted so that empowered.ray.evaluate treats this like the built-in tasks.
+        rewards, elbows, _ = self.rollouts_with_tips(thetas)
+        return rewards, elbows
+
+    def rollouts_with_tips(self, thetas):
         thetas = np.asarray(thetas, dtype=np.float64)
         if thetas.ndim != 2 or thetas.shape[1] != self.dim:
             raise ValueError(f"thetas has shape {thetas.shape}, expected (N, {self.dim})")
         out = [self.rollout(t) for t in thetas]
-        return np.array([r for r, _ in out]), np.array([o for _, o in out])
+        return np.array([r for r, _, _ in out]), np.array([e for _, e, _ in out]), np.array([t for _, _, t in out])
+
+
+def elbow_up_share(elbows: np.ndarray, target: np.ndarray) -> float:
+    """The share of postures whose elbow lies left of the line from the base to the target
+    (one of the two ways a two-link arm reaches a point)."""
+    cross = target[0] * elbows[:, 1] - target[1] * elbows[:, 0]
+    return float(np.mean(cross > 0))
 
 
 def run(
     algorithm: str,
     task: ReacherTask,
     iterations: int,
-    population: int,
+    population,
     beta: float,
     seed: int,
+    out: Path,
     use_ray: bool = False,
 ):
-    """Runs one algorithm; returns its history and the final policy's samples."""
+    """Runs one algorithm with a Logger; returns its summary and final samples."""
     initial = em.Gaussian.isotropic(np.zeros(task.dim), 1.0)
-    common = dict(epsilon=0.5, population_size=population, seed=seed)
+    common = dict(epsilon=0.5, seed=seed)
+    if population is not None:
+        common["population_size"] = population
     if algorithm == "empowered":
         alg = em.EmpoweredSkills(initial, task.outcome_lower, task.outcome_upper, beta=beta, **common)
     else:
         alg = em.Reps(initial, **common)
-    evaluate = task.rollouts
     if use_ray:
         import empowered.ray
 
-        def evaluate(thetas, iteration=0):
-            return empowered.ray.evaluate(task, thetas, seed=seed, iteration=iteration)
-
-    history = []
-    for it in range(iterations):
-        thetas = alg.ask()
-        rewards, outcomes = evaluate(thetas, iteration=it)
-        report = alg.tell(thetas, rewards, outcomes) if algorithm == "empowered" else alg.tell(thetas, rewards)
-        history.append({"iteration": it, "mean_reward": float(rewards.mean()), "kl": report.kl})
+        def evaluate(thetas):
+            return empowered.ray.evaluate(task, thetas, seed=seed, iteration=alg.iteration)
+    else:
+        evaluate = task.rollouts
+    # optimize hands REPS only the rewards of the (rewards, outcomes) pair.
+    with em.Logger(out / f"{algorithm}.jsonl") as log:
+        alg.optimize(evaluate, iterations=iterations, callback=log)
     final = alg.distribution.sample(200, seed=seed + 1000)
-    rewards, outcomes = evaluate(final, iteration=iterations)
+    rewards, elbows, tips = task.rollouts_with_tips(final)
     return {
-        "history": history,
         "final_rewards": rewards,
-        "final_outcomes": outcomes,
+        "final_elbows": elbows,
+        "final_tips": tips,
         "policy_entropy": alg.distribution.entropy(),
-        "outcome_entropy": em.metrics.knn_entropy(outcomes, k=3),
+        "elbow_entropy": em.metrics.knn_entropy(elbows, k=3),
+        "elbow_up_share": elbow_up_share(elbows, task.target()),
+        "best": alg.result.fbest,
+        "population_size": alg.population_size,
     }
 
 
@@ -149,41 +179,40 @@ def plot(results: dict, target: np.ndarray, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 6))
-    circle = plt.Circle((0, 0), REACH, fill=False, ls="--", color="0.6", label="reach")
-    ax.add_patch(circle)
-    colours = {"reps": "tab:blue", "empowered": "tab:orange"}
-    # Empowered Skills first, so that the tight REPS cluster is drawn on top of it.
-    for name in sorted(results, key=lambda n: n != "empowered"):
+    names = {"reps": "REPS", "empowered": "Empowered Skills"}
+    fig, axes = plt.subplots(1, 2, figsize=(10, 5.2))
+    for ax, name in zip(axes, ("reps", "empowered")):
         res = results[name]
-        o = res["final_outcomes"]
-        label = (
-            f"{'Empowered Skills' if name == 'empowered' else 'REPS'}: "
-            f"H(o) = {res['outcome_entropy']:.2f}, R = {res['final_rewards'].mean():.2f}"
+        ax.add_patch(plt.Circle((0, 0), REACH, fill=False, ls="--", color="0.7"))
+        for e, t in zip(res["final_elbows"][:60], res["final_tips"][:60]):
+            up = target[0] * e[1] - target[1] * e[0] > 0
+            ax.plot([0, e[0], t[0]], [0, e[1], t[1]], color="tab:orange" if up else "tab:blue",
+                    alpha=0.35, lw=1)
+        ax.scatter([target[0]], [target[1]], marker="*", s=250, facecolors="none",
+                   edgecolors="tab:red", linewidths=1.5, zorder=5, label="target")
+        ax.set_title(
+            f"{names[name]}: R = {res['final_rewards'].mean():.2f}, "
+            f"H(elbow) = {res['elbow_entropy']:.2f}, elbow-up {100 * res['elbow_up_share']:.0f} %",
+            fontsize=9,
         )
-        ax.scatter(o[:, 0], o[:, 1], s=10, alpha=0.7, color=colours[name], label=label, zorder=3)
-    ax.scatter(
-        [target[0]], [target[1]], marker="*", s=300, facecolors="none", edgecolors="tab:red",
-        linewidths=1.5, label="target", zorder=5,
-    )
-    ax.set_xlim(-0.23, 0.23)
-    ax.set_ylim(-0.23, 0.23)
-    ax.set_aspect("equal")
-    ax.set_xlabel("fingertip x (m)")
-    ax.set_ylabel("fingertip y (m)")
-    ax.set_title("Reacher-v5: final fingertip positions of 200 samples of each final policy")
-    ax.title.set_fontsize(9)
-    ax.legend(loc="lower left", fontsize=8)
+        ax.set_xlim(-0.23, 0.23)
+        ax.set_ylim(-0.23, 0.23)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.legend(loc="lower left", fontsize=8)
+    fig.suptitle("Reacher-v5: final postures of 60 samples of each final policy "
+                 "(orange elbow-up, blue elbow-down)", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
 def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--iterations", type=int, default=40)
-    p.add_argument("--population", type=int, default=40)
-    p.add_argument("--beta", type=float, default=1.0, help="Empowered Skills' β (reward units per nat)")
+    p.add_argument("--population", type=int, default=None, help="default: the package's, 50 here")
+    p.add_argument("--beta", type=float, default=1.0, help="Empowered Skills' β (cm of final distance per nat)")
     p.add_argument("--n-basis", type=int, default=4)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, default=Path("results/reacher"))
@@ -194,21 +223,26 @@ def main(argv=None) -> dict:
     results = {}
     for name in ("reps", "empowered"):
         t0 = time.perf_counter()
-        results[name] = run(name, task, args.iterations, args.population, args.beta, args.seed, args.ray)
+        results[name] = run(name, task, args.iterations, args.population, args.beta, args.seed,
+                            args.out, args.ray)
         res = results[name]
         print(
             f"{name:10s} final mean return {res['final_rewards'].mean():8.3f}, "
-            f"outcome entropy {res['outcome_entropy']:7.3f}, "
+            f"elbow entropy {res['elbow_entropy']:7.3f}, "
+            f"elbow-up {100 * res['elbow_up_share']:5.1f} %, "
             f"policy entropy {res['policy_entropy']:7.2f} ({time.perf_counter() - t0:.1f} s)"
         )
-    png = args.out / "reacher_fingertips.png"
+    png = args.out / "reacher_postures.png"
     plot(results, task.target(), png)
+    em.Logger.plot(args.out / "empowered.jsonl", args.out / "empowered_curves.png")
     summary = {
         name: {
             "final_mean_return": float(r["final_rewards"].mean()),
-            "outcome_entropy": float(r["outcome_entropy"]),
+            "elbow_entropy": float(r["elbow_entropy"]),
+            "elbow_up_share": float(r["elbow_up_share"]),
             "policy_entropy": float(r["policy_entropy"]),
-            "history": r["history"],
+            "population_size": int(r["population_size"]),
+            "history": em.Logger.load(args.out / f"{name}.jsonl"),
         }
         for name, r in results.items()
     }
