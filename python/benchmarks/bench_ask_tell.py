@@ -70,7 +70,7 @@ def fixed_state(repeats: int) -> dict:
             e.tell(e.ask(), r, *extra)
 
         def rust_step(n, alg=alg, extra=extra):
-            return _core._time_ask_tell(alg, r, *extra, repeats=n)
+            return _core._time_ask_tell(alg._core, r, *extra, repeats=n)
 
         out[name] = interleaved(py_step, rust_step, repeats)
     return out
