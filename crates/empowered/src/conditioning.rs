@@ -205,7 +205,7 @@ mod tests {
             for k in 0..j {
                 ajj -= l[(j, k)] * l[(j, k)];
             }
-            if !(ajj > 0.0) || !ajj.is_finite() {
+            if !(ajj.is_finite() && ajj > 0.0) {
                 return false;
             }
             l[(j, j)] = ajj.sqrt();

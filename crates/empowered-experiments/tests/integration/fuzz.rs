@@ -415,7 +415,7 @@ fn check_factorable(g: &Gaussian, l: &[Vec<f64>]) -> Result<(), String> {
     if l.len() != d || l.iter().any(|r| r.len() != d) {
         return Err("`cholesky` is not d × d".into());
     }
-    if (0..d).any(|i| !(l[i][i] > 0.0) || (i + 1..d).any(|j| l[i][j] != 0.0)) {
+    if (0..d).any(|i| l[i][i].is_nan() || l[i][i] <= 0.0 || (i + 1..d).any(|j| l[i][j] != 0.0)) {
         return Err("`cholesky` is not lower triangular with a positive diagonal".into());
     }
     let scale = cov.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));

@@ -14,7 +14,6 @@ use std::sync::Arc;
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
-use super::reps::check_sigma0;
 use super::{ContextFeatures, FeatureMap, LinearGaussianPolicy};
 use crate::error::{check_finite, Error};
 
@@ -132,8 +131,18 @@ impl CoreState {
     ) -> Result<(LinearGaussianPolicy, DMatrix<f64>, Arc<dyn FeatureMap>), Error> {
         let policy = LinearGaussianPolicy::try_from(self.policy)?;
         let d = policy.dim();
+        if self.sigma0_chol.len() != d {
+            return Err(Error::InvalidInput(format!(
+                "sigma0_chol has {} rows, expected {d}",
+                self.sigma0_chol.len()
+            )));
+        }
         let l0 = matrix("sigma0_chol", &self.sigma0_chol, d)?;
-        check_sigma0(&l0, d)?;
+        if (0..d).any(|i| l0[(i, i)] <= 0.0) {
+            return Err(Error::NotPositiveDefinite(
+                "sigma0_chol needs a positive diagonal".into(),
+            ));
+        }
         if (0..d).any(|i| (i + 1..d).any(|j| l0[(i, j)] != 0.0)) {
             return Err(Error::InvalidInput(
                 "sigma0_chol must be lower triangular".into(),
