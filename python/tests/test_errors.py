@@ -69,3 +69,50 @@ def test_knn_entropy_of_duplicates():
     atom = np.vstack([pts, np.repeat(pts[:1], 3, axis=0)])
     assert em.metrics.knn_entropy(atom, k=3) == -np.inf
     assert em.metrics.knn_entropy(np.zeros((10, 2)), k=3) == -np.inf
+
+
+def _factors(cov):
+    np.linalg.cholesky(cov)  # raises LinAlgError when NumPy cannot factor it
+    return True
+
+
+def test_few_samples_in_many_dimensions_give_covariances_numpy_can_factor():
+    """Issue 22's case: 3 samples in 50 dimensions put the floor κ = 1e-14 of Σ₀ at rounding
+    level; the factorisation margin (τ·Σ₀, named in the notes) keeps NumPy able to factor."""
+    d = 50
+    g = em.Gaussian.isotropic(np.zeros(d), 1.0)
+    margins = 0
+    for make in (
+        lambda: em.Reps(g, population_size=3, seed=0),
+        lambda: em.EmpoweredSkills(g, [-3.0], [3.0], population_size=3, seed=0,
+                                   quadrature={"grid_points_per_dim": 16}),
+    ):
+        alg = make()
+        for _ in range(4):
+            x = alg.ask()
+            r = -((x - 0.5) ** 2).sum(axis=1)
+            report = alg.tell(x, r, x[:, :1]) if isinstance(alg, em.EmpoweredSkills) else alg.tell(x, r)
+            margins += any("Cholesky implementation" in n for n in report.notes)
+            assert _factors(alg.distribution.cov)
+            np.testing.assert_allclose(alg.distribution.cholesky @ alg.distribution.cholesky.T,
+                                       alg.distribution.cov, rtol=0, atol=1e-12)
+    assert margins > 0
+    ctx = em.ContextualReps(em.Gaussian.isotropic(np.zeros(30), 1.0), 2, seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        c = rng.uniform(-1, 1, size=(4, 2))
+        x = ctx.ask(c)
+        ctx.tell(x, c, -((x - c.sum(axis=1, keepdims=True)) ** 2).sum(axis=1))
+        assert _factors(ctx.cov)
+
+
+@pytest.mark.parametrize("name", ["more", "cmaes"])
+def test_long_runs_keep_covariances_numpy_can_factor(name):
+    d = 10
+    alg = (em.More(em.Gaussian.isotropic(np.zeros(d), 1.0), seed=0) if name == "more"
+           else em.CmaEs(np.ones(d), 1.0, seed=0))
+    scales = 10.0 ** np.linspace(0, 4, d)
+    for _ in range(150):
+        x = alg.ask()
+        alg.tell(x, -((scales * (x - 0.3)) ** 2).sum(axis=1))
+        assert _factors(alg.distribution.cov)
