@@ -114,3 +114,55 @@ def test_bad_input_is_a_value_error():
         alg.mean([1.0])
     with pytest.raises(ValueError):
         em.ContextualEmpoweredSkills(dist, 2, [1, 1], [0, 0])
+
+
+def contextual_pair():
+    dist = em.Gaussian(np.zeros(2), 0.2 * np.eye(2))
+    return {
+        "reps": em.ContextualReps(dist, 2, features="quadratic", seed=3, minimize=True, maxiter=9),
+        "empowered": em.ContextualEmpoweredSkills(
+            dist, 2, [-2, -2], [2, 2], beta=0.5, seed=3, minimize=True, maxiter=9,
+            quadrature={"grid_points_per_dim": 8},
+        ),
+    }
+
+
+def contextual_step(alg, it):
+    c = contexts_for(it)
+    x = alg.ask(c)
+    cost = -tracking_rewards(x, c)
+    if isinstance(alg, em.ContextualEmpoweredSkills):
+        return alg.tell(x, c, cost, np.clip(x, -2, 2))
+    return alg.tell(x, c, cost)
+
+
+@pytest.mark.parametrize("name", ["reps", "empowered"])
+def test_contextual_pickle_and_copy_continue_bit_for_bit(name):
+    import copy
+    import pickle
+
+    alg = contextual_pair()[name]
+    contextual_step(alg, 0)
+    contextual_step(alg, 1)
+    restored = pickle.loads(pickle.dumps(alg))
+    twins = [restored, alg.copy(), copy.deepcopy(alg)]
+    for t in twins:
+        assert type(t) is type(alg) and t.minimize and t.iteration == 2
+        assert t.evaluations == alg.evaluations and t.result.fbest == alg.result.fbest
+        np.testing.assert_array_equal(t.gain, alg.gain)
+    for it in range(2, 4):
+        reports = [contextual_step(a, it) for a in [alg, *twins]]
+        assert all(r == reports[0] for r in reports[1:])
+    for t in twins:
+        np.testing.assert_array_equal(t.cov, alg.cov)
+        np.testing.assert_array_equal(t.offset, alg.offset)
+    # A copy is independent: stepping it leaves the original alone.
+    before = alg.cov.copy()
+    contextual_step(twins[1], 9)
+    np.testing.assert_array_equal(alg.cov, before)
+    assert twins[1].iteration == alg.iteration + 1
+
+
+def test_corrupt_contextual_state_is_a_value_error():
+    with pytest.raises(ValueError, match="invalid pickled state"):
+        em._core.ContextualReps._from_state(b'{"config": 1}')
