@@ -114,6 +114,7 @@ class _Search:
     _CORE: Any = None
     _CONFIG = ""
     _EXTRA_STOP: Tuple[str, ...] = ()
+    _KEYWORDS: List[Keyword] = []  # the docstring's table, set by _document()
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         raise TypeError(f"{type(self).__name__} is a base class; use one of its subclasses")
@@ -327,7 +328,7 @@ def _check_loop_bound(alg: _Search, iterations: Optional[int]) -> None:
 def _call_back(callback: Union[None, Callback, Sequence[Callback]], alg: Any, report: Any) -> bool:
     if callback is None:
         return False
-    callbacks = callback if isinstance(callback, (list, tuple)) else [callback]
+    callbacks: Sequence[Callback] = [callback] if callable(callback) else callback
     return any(cb(alg, report) is True for cb in callbacks)
 
 
@@ -768,7 +769,7 @@ def _document() -> None:
         # Pickles name the public module, so they survive moves inside the package.
         cls.__module__ = "empowered"
         cls.__doc__ = docstring(summary, positional, keywords, "\n\n".join(filter(None, [_SENSE_NOTE, notes])))
-        cls._KEYWORDS = keywords
+        setattr(cls, "_KEYWORDS", keywords)
 
 
 _document()
