@@ -230,7 +230,7 @@ class _Search:
                 "and were clamped onto its boundary; widen the region if they should count "
                 "as different outcomes (report.clamped_outcomes has the count)",
                 RuntimeWarning,
-                stacklevel=3,
+                stacklevel=4,  # the caller of tell() or optimize()
             )
         return report
 
