@@ -50,6 +50,29 @@ fn unit_diagonal(m: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     }))
 }
 
+/// ‖(diag(s)·L)⁻¹‖²_F for the lower-triangular `l`, by forward substitution on the unit
+/// columns over a row-major copy (d³/6 multiply-adds, contiguous dot products).
+fn inverse_frobenius_squared(l: &DMatrix<f64>, s: &[f64]) -> f64 {
+    let d = l.nrows();
+    let lh: Vec<f64> = (0..d)
+        .flat_map(|i| (0..d).map(move |k| (i, k)))
+        .map(|(i, k)| l[(i, k)] * s[i])
+        .collect();
+    let mut x = vec![0.0; d];
+    let mut total = 0.0;
+    for j in 0..d {
+        x[j] = 1.0 / lh[j * d + j];
+        total += x[j] * x[j];
+        for i in j + 1..d {
+            let row = &lh[i * d + j..i * d + i];
+            let dot: f64 = row.iter().zip(&x[j..i]).map(|(a, b)| a * b).sum();
+            x[i] = -dot / lh[i * d + i];
+            total += x[i] * x[i];
+        }
+    }
+    total
+}
+
 impl Gaussian {
     /// The condition number λ_max/λ_min of Σ (∞ when the eigen-decomposition fails or
     /// λ_min is not positive at rounding level).
@@ -133,13 +156,9 @@ impl Gaussian {
         if s.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
             return false;
         }
-        let l = self.cholesky_factor();
-        let lh = DMatrix::from_fn(d, d, |i, j| l[(i, j)] * s[i]);
-        if let Some(inv) = lh.solve_lower_triangular(&DMatrix::identity(d, d)) {
-            let bound = d as f64 * inv.norm_squared();
-            if bound.is_finite() && bound <= max {
-                return true;
-            }
+        let bound = d as f64 * inverse_frobenius_squared(self.cholesky_factor(), &s);
+        if bound.is_finite() && bound <= max {
+            return true;
         }
         self.scaled_condition_number() <= max
     }
@@ -264,6 +283,27 @@ mod tests {
         assert!(e.to_string().contains("condition number 1.0e280"), "{e}");
         let fine = Gaussian::diagonal(vec![0.0; 2], vec![1e-4, 1e4]).unwrap();
         assert!(crate::Reps::new(fine, RepsConfig::default()).is_ok());
+    }
+
+    #[test]
+    fn the_inverse_norm_is_that_of_the_explicit_inverse() {
+        let g = Gaussian::from_rows(
+            vec![0.0; 3],
+            &[
+                vec![4.0, 1.0, 0.5],
+                vec![1.0, 3.0, 0.2],
+                vec![0.5, 0.2, 2.0],
+            ],
+        )
+        .unwrap();
+        let s = [0.5, 2.0, 1.5];
+        let lh = DMatrix::from_fn(3, 3, |i, j| g.cholesky_factor()[(i, j)] * s[i]);
+        let explicit = lh.try_inverse().unwrap().norm_squared();
+        let fast = inverse_frobenius_squared(g.cholesky_factor(), &s);
+        assert!(
+            (fast - explicit).abs() <= 1e-12 * explicit,
+            "{fast} vs {explicit}"
+        );
     }
 
     #[test]
