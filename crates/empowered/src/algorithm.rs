@@ -225,6 +225,27 @@ pub struct UpdateReport {
     /// `conditioncov`, `stagnation`); empty while the search should go on.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub termination: Vec<String>,
+    /// What a diversity target did: the β used, the entropy aimed at and the one
+    /// achieved (Empowered Skills with `target_outcome_entropy` or `target_outcome_std`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target: Option<TargetReport>,
+}
+
+/// What the diversity target did in one update.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TargetReport {
+    /// The β the update used, in reward units (0: the constraint was inactive).
+    pub beta: f64,
+    /// The entropy aimed at, h* (nats).
+    pub target_entropy: f64,
+    /// The reweighted outcomes' entropy H_w(O) at the chosen β (nats).
+    pub achieved_entropy: f64,
+    /// The reweighted outcomes' entropy at β = 0 (the REPS weights).
+    pub reps_entropy: f64,
+    /// Whether the update met the target (H_w ≥ h* − tolerance).
+    pub reached: bool,
+    /// Fixed-β solves the search took, the β = 0 solve not counted.
+    pub evaluations: usize,
 }
 
 impl UpdateReport {
@@ -253,6 +274,7 @@ impl UpdateReport {
             weights: Vec::new(),
             notes: Vec::new(),
             termination: Vec::new(),
+            target: None,
         }
     }
 }

@@ -9,6 +9,8 @@ use crate::gaussian::CovarianceFloor;
 use crate::outcome::{refined_axis_len, OutcomeSpace, QuadratureConfig, RbfFeatures};
 use crate::reps::{check_beta, check_epsilon, check_population};
 
+use super::target::{check_target_for_space, resolve_target, TargetSearch};
+
 /// How the RBF features are chosen.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -72,8 +74,23 @@ impl Matching {
 pub struct EmpoweredConfig {
     /// KL bound ε (> 0).
     pub epsilon: f64,
-    /// Outcome-entropy weight β (≥ 0), in reward units. β = 0 is exactly REPS.
+    /// Outcome-entropy weight β (≥ 0), in reward units. β = 0 is exactly REPS. With a
+    /// diversity target (`target_outcome_entropy` or `target_outcome_std`) β is found in
+    /// every update, and this value is only the first update's starting guess.
     pub beta: f64,
+    /// A diversity target in nats: every update maximises the reward subject to the
+    /// reweighted outcomes' entropy being at least this, with β as the constraint's
+    /// multiplier (see [`crate::empowered::target`]). Excludes `target_outcome_std`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_outcome_entropy: Option<f64>,
+    /// A diversity target as one spread σ_j per outcome dimension, in outcome units,
+    /// converted to the entropy Σ_j ln(σ_j·√(2πe)) of a Gaussian with those spreads.
+    /// Continuous outcomes only; excludes `target_outcome_entropy`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_outcome_std: Option<Vec<f64>>,
+    /// The per-update search for β under a target.
+    #[serde(default, skip_serializing_if = "TargetSearch::is_default")]
+    pub target_search: TargetSearch,
     /// Samples per iteration N (≥ 2).
     pub population_size: usize,
     /// Seed of the sampling and centre-drawing streams.
@@ -106,6 +123,9 @@ impl Default for EmpoweredConfig {
         EmpoweredConfig {
             epsilon: 0.5,
             beta: 1.0,
+            target_outcome_entropy: None,
+            target_outcome_std: None,
+            target_search: TargetSearch::default(),
             population_size: 50,
             seed: 0,
             features: FeatureConfig::default(),
@@ -124,6 +144,8 @@ impl EmpoweredConfig {
     pub fn validate(&self) -> Result<(), Error> {
         check_epsilon(self.epsilon)?;
         check_beta(self.beta)?;
+        self.target_entropy()?;
+        self.target_search.validate()?;
         check_population(self.population_size)?;
         self.quadrature.validate()?;
         self.covariance_floor.validate()?;
@@ -172,13 +194,42 @@ impl EmpoweredConfig {
     }
 }
 
+impl EmpoweredConfig {
+    /// The diversity target in nats (`None` for a fixed β), checked for range but not
+    /// against an outcome space (that is [`EmpoweredConfig::target_entropy_on`]).
+    pub fn target_entropy(&self) -> Result<Option<f64>, Error> {
+        resolve_target(
+            self.target_outcome_entropy,
+            self.target_outcome_std.as_deref(),
+        )
+    }
+
+    /// The diversity target in nats on `space`, refused when no outcome distribution on
+    /// it can meet it (see [`check_target_for_space`]).
+    pub fn target_entropy_on(&self, space: &OutcomeSpace) -> Result<Option<f64>, Error> {
+        let target = self.target_entropy()?;
+        if let Some(h) = target {
+            check_target_for_space(h, self.target_outcome_std.as_deref(), space)?;
+        }
+        Ok(target)
+    }
+}
+
 impl CostModel for EmpoweredConfig {
     /// The feature matrices Φ (N×k) and the node features, the vectors over the M nodes,
     /// the (k+1)² Hessian and its Cholesky factor, all solver iterations, the weighted fit
     /// (N·d², d³) and, if [`QuadratureConfig::refine`] is on, the refined re-solve's worst
     /// case.
+    /// Under a diversity target every fixed-β solve of the search counts.
     fn update_cost(&self, space: &OutcomeSpace, n: usize, d: usize) -> Result<Cost, Error> {
-        plain_update_cost(space, self, n, d)
+        let cost = plain_update_cost(space, self, n, d)?;
+        Ok(match self.target_entropy()? {
+            None => cost,
+            Some(_) => Cost {
+                flops: cost.flops * (self.target_search.max_evaluations as f64 + 1.0),
+                ..cost
+            },
+        })
     }
 
     fn describe(&self, space: &OutcomeSpace, n: usize, d: usize) -> String {

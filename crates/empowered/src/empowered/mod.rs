@@ -20,6 +20,7 @@ use crate::reps::{refit, standardize};
 use crate::rng::{domain, stream};
 
 mod config;
+pub mod target;
 
 pub use config::{EmpoweredConfig, FeatureConfig, Matching};
 
@@ -220,6 +221,44 @@ pub(crate) fn refined_note(
     )
 }
 
+/// The fixed-β solve of one update: REPS's solution at β = 0, otherwise the Empowered
+/// Skills dual from REPS's η (and its refined re-solve when it did not converge). Returns
+/// the solution and whether it came from the refined grid.
+fn solve_at_beta(
+    setup: &FeatureSetup,
+    reps: &DualSolution,
+    r: &[f64],
+    beta_s: f64,
+    config: &EmpoweredConfig,
+    opts: &SolverOptions,
+) -> (DualSolution, bool) {
+    if beta_s == 0.0 {
+        // β = 0 removes the outcome term: the update is exactly REPS.
+        let mut sol = reps.clone();
+        sol.nu = vec![0.0; setup.phi.ncols()];
+        return (sol, false);
+    }
+    let dual = EmpoweredDual {
+        r,
+        phi: &setup.phi,
+        nodes: &setup.g,
+        log_w: &setup.log_w,
+        beta: beta_s,
+        epsilon: config.epsilon,
+        l2: opts.l2,
+    };
+    let mut sol = dual.solve(reps.eta, opts);
+    let mut refined = false;
+    if sol.status != SolverStatus::Converged && config.quadrature.refine {
+        if let Some(fine) = solve_refined(setup, &sol, r, beta_s, config, opts) {
+            sol = fine;
+            refined = true;
+        }
+    }
+    sol.iterations += reps.iterations;
+    (sol, refined)
+}
+
 /// The result of [`empowered_update`]: the new distribution, the report, and the RBF
 /// features that were used (continuous outcomes only).
 #[derive(Debug, Clone)]
@@ -267,6 +306,28 @@ pub fn empowered_update_with_reference(
     space: &OutcomeSpace,
     iteration: usize,
 ) -> Result<EmpoweredUpdate, Error> {
+    update(
+        dist,
+        reference,
+        batch,
+        config,
+        space,
+        iteration,
+        config.beta,
+    )
+}
+
+/// The update, with a diversity target's search for β started from `beta_start` (reward
+/// units; [`EmpoweredSkills`] passes the last update's β).
+fn update(
+    dist: &Gaussian,
+    reference: &Gaussian,
+    batch: &Batch<'_>,
+    config: &EmpoweredConfig,
+    space: &OutcomeSpace,
+    iteration: usize,
+    beta_start: f64,
+) -> Result<EmpoweredUpdate, Error> {
     config.validate()?;
     batch.validate(dist.dim(), 2, Some(space.outcome_dim()))?;
     for o in batch.outcomes {
@@ -299,35 +360,43 @@ pub fn empowered_update_with_reference(
             setup.clamped
         ));
     }
-    let beta_s = config.beta / s;
-    let sol = if config.beta == 0.0 {
-        // β = 0 removes the outcome term: the update is exactly REPS.
-        let mut sol = reps;
-        sol.nu = vec![0.0; setup.phi.ncols()];
-        sol
-    } else {
-        let dual = EmpoweredDual {
-            r: &r,
-            phi: &setup.phi,
-            nodes: &setup.g,
-            log_w: &setup.log_w,
-            beta: beta_s,
-            epsilon: config.epsilon,
-            l2: opts.l2,
-        };
-        let mut sol = dual.solve(reps.eta, &opts);
-        if sol.status != SolverStatus::Converged && config.quadrature.refine {
-            if let Some(refined) = solve_refined(&setup, &sol, &r, beta_s, config, &opts) {
-                sol = refined;
-                report.quadrature_refined = true;
-            }
+    let target = config.target_entropy_on(space)?;
+    let (sol, beta) = match target {
+        None => {
+            let (sol, refined) = solve_at_beta(&setup, &reps, &r, config.beta / s, config, &opts);
+            report.quadrature_refined = refined;
+            (sol, config.beta)
         }
-        sol.iterations += reps.iterations;
-        sol
+        Some(h) => {
+            let (sol, refined, t) = target::solve_for_target(
+                &setup,
+                batch.outcomes,
+                &reps,
+                (&r, s),
+                h,
+                beta_start,
+                config,
+                space,
+                &opts,
+            )?;
+            report.quadrature_refined = refined;
+            if !t.reached {
+                report.notes.push(format!(
+                    "the diversity target {:.3} nats was not reached within the KL bound: the \
+                     widest step reaches {:.3} nats (β = {}); later updates go on widening",
+                    t.target_entropy,
+                    t.achieved_entropy,
+                    crate::error::short(t.beta)
+                ));
+            }
+            let beta = t.beta;
+            report.target = Some(t);
+            (sol, beta)
+        }
     };
     // Residual in feature units. The joint solve reports it at its solution; with β = 0
     // (plain REPS weights, ν = 0, p̂ uniform) it tells how far REPS is from matching.
-    let residual = if config.beta > 0.0 {
+    let residual = if beta > 0.0 {
         sol.feature_residual
     } else {
         let w = nalgebra::DVector::from_column_slice(&sol.weights);
@@ -345,7 +414,7 @@ pub fn empowered_update_with_reference(
         (phi_w - g_p).amax()
     };
     report.eta = Some(sol.eta * s);
-    report.mu = sol.nu.iter().map(|v| v * config.beta).collect();
+    report.mu = sol.nu.iter().map(|v| v * beta).collect();
     report.kl = sol.kl;
     report.feature_residual = Some(residual);
     report.solver_iterations = sol.iterations;
@@ -386,6 +455,9 @@ pub struct EmpoweredSkills {
     #[serde(flatten)]
     state: GaussianSearch,
     last_features: Option<RbfFeatures>,
+    /// The last update's β under a diversity target, the next search's warm start.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    last_beta: Option<f64>,
 }
 
 impl EmpoweredSkills {
@@ -396,6 +468,7 @@ impl EmpoweredSkills {
         config: EmpoweredConfig,
     ) -> Result<Self, Error> {
         config.validate()?;
+        config.target_entropy_on(&space)?;
         if let OutcomeSpace::Finite { categories } = space {
             if categories < 2 {
                 return Err(Error::param(
@@ -415,6 +488,7 @@ impl EmpoweredSkills {
             space,
             state: GaussianSearch::new(initial),
             last_features: None,
+            last_beta: None,
         })
     }
 
@@ -455,16 +529,21 @@ impl SearchAlgorithm for EmpoweredSkills {
             .ask(self.config.population_size, self.config.seed)
     }
     fn tell(&mut self, batch: &Batch<'_>) -> Result<UpdateReport, Error> {
-        let up = empowered_update_with_reference(
+        let up = update(
             self.state.distribution(),
             self.state.reference(),
             batch,
             &self.config,
             &self.space,
             self.state.iteration(),
+            self.last_beta.unwrap_or(self.config.beta),
         )?;
         self.state.advance(Some(up.distribution));
         self.last_features = up.features;
+        // β = 0 (an inactive target) says nothing about the scale the next search needs.
+        if let Some(t) = up.report.target.as_ref().filter(|t| t.beta > 0.0) {
+            self.last_beta = Some(t.beta);
+        }
         Ok(up.report)
     }
 }

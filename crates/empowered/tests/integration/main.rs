@@ -10,3 +10,4 @@ mod dual;
 mod more;
 mod refined_quadrature;
 mod state_serde;
+mod target;

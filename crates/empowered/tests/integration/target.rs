@@ -1,0 +1,250 @@
+//! The diversity target: β as the multiplier of H_w(O) ≥ h*, the KL bound under it, and
+//! what happens when the target is out of reach or infeasible.
+
+use empowered::empowered::target::{entropy_of_std, weighted_outcome_entropy};
+use empowered::metrics::gaussian_fit_entropy;
+use empowered::outcome::{BoxRegion, OutcomeSpace};
+use empowered::{
+    empowered_update, Batch, EmpoweredConfig, EmpoweredSkills, Gaussian, SearchAlgorithm,
+};
+
+fn square() -> OutcomeSpace {
+    OutcomeSpace::Continuous(BoxRegion::new(vec![-1.0; 2], vec![1.0; 2]).unwrap())
+}
+
+/// A quadratic reward whose optimum is a point: REPS collapses the outcomes onto it.
+fn reward(t: &[f64]) -> f64 {
+    -((t[0] - 0.3).powi(2) + (t[1] + 0.2).powi(2))
+}
+
+fn targeted(std: f64, seed: u64) -> EmpoweredConfig {
+    EmpoweredConfig {
+        target_outcome_std: Some(vec![std, std]),
+        seed,
+        ..Default::default()
+    }
+}
+
+/// Runs `iterations` updates with outcome = θ and returns the reports and the final
+/// policy's batch entropy.
+fn run(
+    cfg: EmpoweredConfig,
+    start_std: f64,
+    iterations: usize,
+) -> (Vec<empowered::UpdateReport>, f64) {
+    let q = Gaussian::isotropic(vec![0.0; 2], start_std * start_std).unwrap();
+    let mut es = EmpoweredSkills::new(q, square(), cfg).unwrap();
+    let mut reports = Vec::new();
+    for _ in 0..iterations {
+        let thetas = es.ask();
+        let rewards: Vec<f64> = thetas.iter().map(|t| reward(t)).collect();
+        reports.push(
+            es.tell(&Batch::with_outcomes(&thetas, &rewards, &thetas))
+                .unwrap(),
+        );
+    }
+    let last = es.ask();
+    (reports, gaussian_fit_entropy(&last))
+}
+
+#[test]
+fn every_update_under_a_target_keeps_the_kl_bound() {
+    // Targets below, near and far above the start, and one no single step can reach.
+    for (std, start) in [(0.02, 0.3), (0.1, 0.3), (0.3, 0.05), (0.5, 0.01)] {
+        let cfg = targeted(std, 3);
+        let eps = cfg.epsilon;
+        let (reports, _) = run(cfg, start, 15);
+        for r in &reports {
+            assert!(
+                r.kl <= eps * (1.0 + 1e-9),
+                "σ* = {std}, update {}: KL {} > ε {eps}",
+                r.iteration,
+                r.kl
+            );
+            let t = r
+                .target
+                .as_ref()
+                .expect("a targeted update reports its target");
+            assert!(t.beta >= 0.0 && t.beta.is_finite());
+            assert!(t.achieved_entropy.is_finite());
+            // The achieved entropy is that of the weights the fit used.
+            assert!((t.target_entropy - entropy_of_std(&[std, std]).unwrap()).abs() < 1e-12);
+        }
+    }
+}
+
+#[test]
+fn the_policy_settles_at_the_target_spread() {
+    // The reward alone shrinks the spread to nothing; the target holds it.
+    for std in [0.02, 0.1] {
+        let h = entropy_of_std(&[std, std]).unwrap();
+        let (reports, final_h) = run(targeted(std, 1), 0.3, 40);
+        assert!(
+            (final_h - h).abs() < 0.5,
+            "σ* = {std}: final outcome entropy {final_h:.3}, target {h:.3}"
+        );
+        let tail = &reports[30..];
+        assert!(
+            tail.iter().all(|r| r.target.as_ref().unwrap().beta > 0.0),
+            "σ* = {std}: the constraint should be active once the reward pulls inward"
+        );
+        // Once active, the updates meet it within the search tolerance.
+        for r in tail {
+            let t = r.target.as_ref().unwrap();
+            assert!(t.reached);
+            assert!(t.achieved_entropy >= t.target_entropy - 0.05 - 1e-12);
+        }
+    }
+}
+
+#[test]
+fn a_target_below_reps_costs_nothing() {
+    // REPS's own step is wider than a tiny target: β = 0 and the update is REPS's.
+    let q = Gaussian::isotropic(vec![0.0; 2], 0.09).unwrap();
+    let thetas = empowered::sample_population(&q, 50, 7, 0);
+    let rewards: Vec<f64> = thetas.iter().map(|t| reward(t)).collect();
+    let batch = Batch::with_outcomes(&thetas, &rewards, &thetas);
+    let t_cfg = EmpoweredConfig {
+        target_outcome_entropy: Some(-20.0),
+        ..Default::default()
+    };
+    let up = empowered_update(&q, &batch, &t_cfg, &square(), 0).unwrap();
+    let t = up.report.target.unwrap();
+    assert_eq!((t.beta, t.evaluations), (0.0, 0));
+    assert!(t.reached);
+    let reps_cfg = EmpoweredConfig {
+        beta: 0.0,
+        ..Default::default()
+    };
+    let reps = empowered_update(&q, &batch, &reps_cfg, &square(), 0).unwrap();
+    assert_eq!(up.report.weights, reps.report.weights);
+    assert!(reps.report.target.is_none());
+}
+
+#[test]
+fn a_target_out_of_reach_takes_the_widest_step_and_says_so() {
+    // From a 1 cm policy a 50 cm spread is many KL steps away.
+    let q = Gaussian::isotropic(vec![0.0; 2], 1e-4).unwrap();
+    let thetas = empowered::sample_population(&q, 50, 2, 0);
+    let rewards: Vec<f64> = thetas.iter().map(|t| reward(t)).collect();
+    let batch = Batch::with_outcomes(&thetas, &rewards, &thetas);
+    let cfg = targeted(0.5, 0);
+    let up = empowered_update(&q, &batch, &cfg, &square(), 0).unwrap();
+    let t = up.report.target.as_ref().unwrap();
+    assert!(!t.reached);
+    assert!(up.report.kl <= cfg.epsilon * (1.0 + 1e-9));
+    assert!(t.achieved_entropy < t.target_entropy);
+    assert!(t.achieved_entropy > t.reps_entropy);
+    assert!(up
+        .report
+        .notes
+        .iter()
+        .any(|n| n.contains("was not reached within the KL bound")));
+    // Its step is the widest the search found: no β it tried gave more entropy than the
+    // chosen one, so a fixed β at the cap gives no more.
+    let capped = EmpoweredConfig {
+        beta: t.beta,
+        ..Default::default()
+    };
+    let fixed = empowered_update(&q, &batch, &capped, &square(), 0).unwrap();
+    let h_fixed = weighted_outcome_entropy(&thetas, &fixed.report.weights, &square());
+    assert!(h_fixed <= t.achieved_entropy + 1e-9);
+}
+
+#[test]
+fn infeasible_and_malformed_targets_are_refused_with_the_reason() {
+    let q = Gaussian::isotropic(vec![0.0; 2], 0.01).unwrap();
+    // A spread above half the side of the box: no outcome distribution has it.
+    let err = EmpoweredSkills::new(q.clone(), square(), targeted(1.01, 0)).unwrap_err();
+    let msg = err.to_string();
+    assert!(msg.contains("infeasible") && msg.contains("faces"), "{msg}");
+    EmpoweredSkills::new(q.clone(), square(), targeted(0.99, 0)).unwrap();
+    let both = EmpoweredConfig {
+        target_outcome_entropy: Some(-3.0),
+        target_outcome_std: Some(vec![0.1, 0.1]),
+        ..Default::default()
+    };
+    assert!(both
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("give one"));
+    let wrong_len = EmpoweredConfig {
+        target_outcome_std: Some(vec![0.1]),
+        ..Default::default()
+    };
+    assert!(EmpoweredSkills::new(q.clone(), square(), wrong_len).is_err());
+    let std_on_finite = EmpoweredConfig {
+        target_outcome_std: Some(vec![0.1]),
+        ..Default::default()
+    };
+    let err =
+        EmpoweredSkills::new(q, OutcomeSpace::Finite { categories: 3 }, std_on_finite).unwrap_err();
+    assert!(err.to_string().contains("continuous"), "{err}");
+    let json = r#"{"target_outcome_std": [0.1, -0.2]}"#;
+    let cfg: EmpoweredConfig = serde_json::from_str(json).unwrap();
+    assert!(cfg
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("target_outcome_std[1]"));
+}
+
+#[test]
+fn finite_outcomes_take_an_entropy_target() {
+    // Three categories by the sign of θ₀; the reward prefers category 0.
+    let q = Gaussian::isotropic(vec![0.0; 2], 0.25).unwrap();
+    let cat = |t: &[f64]| {
+        vec![if t[0] < -0.3 {
+            0.0
+        } else if t[0] < 0.3 {
+            1.0
+        } else {
+            2.0
+        }]
+    };
+    let space = OutcomeSpace::Finite { categories: 3 };
+    let cfg = EmpoweredConfig {
+        target_outcome_entropy: Some(0.9),
+        ..Default::default()
+    };
+    let thetas = empowered::sample_population(&q, 50, 4, 0);
+    let outcomes: Vec<Vec<f64>> = thetas.iter().map(|t| cat(t)).collect();
+    let rewards: Vec<f64> = outcomes.iter().map(|o| -o[0]).collect();
+    let up = empowered_update(
+        &q,
+        &Batch::with_outcomes(&thetas, &rewards, &outcomes),
+        &cfg,
+        &space,
+        0,
+    )
+    .unwrap();
+    let t = up.report.target.unwrap();
+    assert!(up.report.kl <= cfg.epsilon * (1.0 + 1e-9));
+    assert!(t.reached, "{t:?}");
+    assert!(t.achieved_entropy >= 0.9 - 0.05 && t.achieved_entropy <= 3f64.ln());
+    let too_wide = EmpoweredConfig {
+        target_outcome_entropy: Some(1.2),
+        ..Default::default()
+    };
+    assert!(EmpoweredSkills::new(q, space, too_wide).is_err());
+}
+
+#[test]
+fn the_warm_start_survives_serialisation() {
+    let cfg = targeted(0.1, 5);
+    let q = Gaussian::isotropic(vec![0.0; 2], 0.09).unwrap();
+    let mut a = EmpoweredSkills::new(q, square(), cfg).unwrap();
+    for _ in 0..3 {
+        let thetas = a.ask();
+        let rewards: Vec<f64> = thetas.iter().map(|t| reward(t)).collect();
+        a.tell(&Batch::with_outcomes(&thetas, &rewards, &thetas))
+            .unwrap();
+    }
+    let mut b: EmpoweredSkills = serde_json::from_str(&serde_json::to_string(&a).unwrap()).unwrap();
+    let thetas = a.ask();
+    assert_eq!(thetas, b.ask());
+    let rewards: Vec<f64> = thetas.iter().map(|t| reward(t)).collect();
+    let batch = Batch::with_outcomes(&thetas, &rewards, &thetas);
+    assert_eq!(a.tell(&batch).unwrap(), b.tell(&batch).unwrap());
+}
