@@ -39,7 +39,8 @@ pub mod rng;
 mod vexp;
 
 pub use algorithm::{
-    sample_population, Batch, GaussianSearch, SearchAlgorithm, SolverStatus, UpdateReport,
+    sample_population, Batch, GaussianSearch, SearchAlgorithm, SolverStatus, TargetReport,
+    UpdateReport,
 };
 pub use budget::Budget;
 pub use cmaes::{CmaEs, CmaEsConfig};

@@ -26,6 +26,11 @@ use crate::error::{check_len, Error};
 use crate::outcome::{refined_axis_len, BoxRegion, Quadrature, QuadratureConfig};
 use crate::reps::{check_beta, check_epsilon, standardize};
 
+use super::target::conditional_outcome_entropy;
+use crate::algorithm::TargetReport;
+use crate::empowered::target::{check_target_for_space, resolve_target, search, Evaluation, TargetSearch};
+use crate::outcome::OutcomeSpace;
+
 /// Hyper-parameters of contextual Empowered Skills.
 ///
 /// ```
@@ -39,8 +44,21 @@ use crate::reps::{check_beta, check_epsilon, standardize};
 pub struct ContextualEmpoweredConfig {
     /// KL bound ε on the joint (> 0).
     pub epsilon: f64,
-    /// Weight β (≥ 0) of the expected conditional outcome entropy, in reward units.
+    /// Weight β (≥ 0) of the expected conditional outcome entropy, in reward units. With
+    /// a diversity target it is only the first update's starting guess.
     pub beta: f64,
+    /// A diversity target in nats on E_c\[H(O | c)\] of the reweighted batch (measured as
+    /// [`conditional_outcome_entropy`]); β becomes the constraint's multiplier.
+    /// Excludes `target_outcome_std`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub target_outcome_entropy: Option<f64>,
+    /// The same target as one spread σ_j per outcome dimension within a context, in
+    /// outcome units, converted to Σ_j ln(σ_j·√(2πe)).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub target_outcome_std: Option<Vec<f64>>,
+    /// The per-update search for β under a target.
+    #[serde(skip_serializing_if = "TargetSearch::is_default")]
+    pub target_search: TargetSearch,
     /// Seed of the sampling and centre-drawing streams.
     pub seed: u64,
     /// Joint features.
@@ -74,6 +92,9 @@ impl Default for ContextualEmpoweredConfig {
         ContextualEmpoweredConfig {
             epsilon: 0.5,
             beta: 1.0,
+            target_outcome_entropy: None,
+            target_outcome_std: None,
+            target_search: TargetSearch::default(),
             seed: 0,
             features: JointFeatureConfig::default(),
             quadrature: QuadratureConfig {
@@ -95,6 +116,8 @@ impl ContextualEmpoweredConfig {
     pub fn validate(&self) -> Result<(), Error> {
         check_epsilon(self.epsilon)?;
         check_beta(self.beta)?;
+        self.target_entropy()?;
+        self.target_search.validate()?;
         self.quadrature.validate()?;
         self.regularizer.validate()?;
         if self.features.count == 0 && self.features.pinned.is_none() {
@@ -195,6 +218,9 @@ impl ContextualEmpoweredConfig {
         } else {
             Cost::default()
         };
+        // Under a diversity target this is one fixed-β solve's cost: the search runs at
+        // most `target_search.max_evaluations + 1` (≤ 201) of them one after the other on
+        // the same matrices, and the budget bounds each.
         Ok(memory
             + refined
             + Cost {
@@ -307,6 +333,89 @@ fn solve_refined(
     Some(sol)
 }
 
+impl ContextualEmpoweredConfig {
+    /// The diversity target in nats (`None` for a fixed β), range-checked.
+    pub fn target_entropy(&self) -> Result<Option<f64>, Error> {
+        resolve_target(
+            self.target_outcome_entropy,
+            self.target_outcome_std.as_deref(),
+        )
+    }
+
+    /// The diversity target on `region`, refused when no conditional outcome density on
+    /// the box can meet it (the bound of
+    /// [`max_outcome_entropy`](crate::empowered::target::max_outcome_entropy) holds for
+    /// every context's conditional, so for their mean).
+    pub fn target_entropy_on(&self, region: &BoxRegion) -> Result<Option<f64>, Error> {
+        let target = self.target_entropy()?;
+        if let Some(h) = target {
+            check_target_for_space(
+                h,
+                self.target_outcome_std.as_deref(),
+                &OutcomeSpace::Continuous(region.clone()),
+            )?;
+        }
+        Ok(target)
+    }
+}
+
+/// The fixed-β solve of one update: contextual REPS's dual at β' = 0, otherwise the
+/// contextual Empowered Skills dual from REPS's η, continued on the same grid when it ran
+/// out of iterations and re-solved on a refined grid when it still did not converge.
+/// Returns the solution and whether it came from the refined grid.
+#[allow(clippy::too_many_arguments)]
+fn solve_at_beta(
+    term: OutcomeTerm<'_>,
+    beta_s: f64,
+    (r, psi, eta0): (&[f64], &DMatrix<f64>, f64),
+    quad: &Quadrature,
+    outcomes: &[Vec<f64>],
+    features: &JointFeatures,
+    config: &ContextualEmpoweredConfig,
+    opts: &SolverOptions,
+) -> (ContextualSolution, bool) {
+    let dual = ContextualDual {
+        r,
+        psi,
+        outcome: (beta_s > 0.0).then_some(term),
+        beta: beta_s,
+        epsilon: config.epsilon,
+    };
+    let mut sol = dual.solve(eta0, opts);
+    if beta_s == 0.0 {
+        return (sol, false);
+    }
+    // On table tennis most solves that run out of iterations are still descending (η
+    // heading for its floor, the KL bound inactive, the baseline still moving): continue
+    // them where they stopped, on the same grid, before trying a refined one.
+    if matches!(
+        sol.status,
+        SolverStatus::MaxIterations | SolverStatus::Fallback
+    ) {
+        let mut x0 = vec![sol.eta.ln()];
+        x0.extend(&sol.v);
+        x0.extend(&sol.nu);
+        let mut warm = dual.solve_from(x0, &opts.refined());
+        if warm.status <= sol.status {
+            warm.notes.insert(
+                0,
+                format!(
+                    "continued on the same grid from the end of the first solve ({:?} after {} iterations)",
+                    sol.status, sol.iterations
+                ),
+            );
+            warm.iterations += sol.iterations;
+            sol = warm;
+        }
+    }
+    if !sol.status.is_converged() && config.quadrature.refine {
+        if let Some(refined) = solve_refined(&dual, &sol, quad, outcomes, features, config, opts) {
+            return (refined, true);
+        }
+    }
+    (sol, false)
+}
+
 /// The result of [`contextual_empowered_update`].
 #[derive(Debug, Clone)]
 pub struct ContextualEmpoweredUpdate {
@@ -362,6 +471,28 @@ pub fn contextual_empowered_update_with(
     value_features: &dyn FeatureMap,
     region: &BoxRegion,
     iteration: usize,
+) -> Result<ContextualEmpoweredUpdate, Error> {
+    update(
+        policy,
+        sigma0_chol,
+        batch,
+        config,
+        value_features,
+        region,
+        (iteration, config.beta),
+    )
+}
+
+/// The update, with a diversity target's search for β started from `beta_start` (reward
+/// units; [`ContextualEmpoweredSkills`] passes the last update's β).
+fn update(
+    policy: &LinearGaussianPolicy,
+    sigma0_chol: &DMatrix<f64>,
+    batch: &ContextualBatch<'_>,
+    config: &ContextualEmpoweredConfig,
+    value_features: &dyn FeatureMap,
+    region: &BoxRegion,
+    (iteration, beta_start): (usize, f64),
 ) -> Result<ContextualEmpoweredUpdate, Error> {
     config.validate()?;
     check_sigma0(sigma0_chol, policy.dim())?;
@@ -421,52 +552,72 @@ pub fn contextual_empowered_update_with(
         config.feature_tolerance,
     );
     let eta0 = solve_reps(&r, config.epsilon, &opts).eta;
-    let dual = ContextualDual {
-        r: &r,
-        psi: &psi,
-        outcome: Some(OutcomeTerm {
-            phi: &phi,
-            nodes: &nodes,
-            log_w: &log_w,
-            kappa: &kappa,
-            hessian_nodes: hessian_nodes.as_deref(),
-        }),
-        beta: config.beta / s,
-        epsilon: config.epsilon,
+    let target = config.target_entropy_on(region)?;
+    let term = OutcomeTerm {
+        phi: &phi,
+        nodes: &nodes,
+        log_w: &log_w,
+        kappa: &kappa,
+        hessian_nodes: hessian_nodes.as_deref(),
     };
-    let mut sol = dual.solve(eta0, &opts);
-    // On table tennis most solves that run out of iterations are still descending (η
-    // heading for its floor, the KL bound inactive, the baseline still moving): continue
-    // them where they stopped, on the same grid, before trying a refined one.
-    if matches!(
-        sol.status,
-        SolverStatus::MaxIterations | SolverStatus::Fallback
-    ) {
-        let mut x0 = vec![sol.eta.ln()];
-        x0.extend(&sol.v);
-        x0.extend(&sol.nu);
-        let mut warm = dual.solve_from(x0, &opts.refined());
-        if warm.status <= sol.status {
-            warm.notes.insert(
-                0,
-                format!(
-                    "continued on the same grid from the end of the first solve ({:?} after {} iterations)",
-                    sol.status, sol.iterations
-                ),
-            );
-            warm.iterations += sol.iterations;
-            sol = warm;
-        }
-    }
+    let solve = |beta_s: f64| solve_at_beta(term, beta_s, (&r, &psi, eta0), &quad, &outcomes, &features, config, &opts);
     let mut report = UpdateReport::blank("contextual_empowered", iteration, policy.entropy());
-    if !sol.status.is_converged() && config.quadrature.refine {
-        if let Some(refined) =
-            solve_refined(&dual, &sol, &quad, &outcomes, &features, config, &opts)
-        {
-            sol = refined;
-            report.quadrature_refined = true;
+    let (sol, refined, beta) = match target {
+        None => {
+            let (sol, refined) = solve(config.beta / s);
+            (sol, refined, config.beta)
         }
-    }
+        Some(h) => {
+            let entropy = |w: &[f64]| conditional_outcome_entropy(&outcomes, batch.contexts, w);
+            let reps = {
+                let (sol, refined) = solve(0.0);
+                Evaluation {
+                    beta_s: 0.0,
+                    entropy: entropy(&sol.weights),
+                    solution: (sol, refined),
+                }
+            };
+            let reps_entropy = reps.entropy;
+            let (chosen, evaluations, reached) =
+                search(h, beta_start / s, &config.target_search, reps, |beta_s| {
+                    let (sol, refined) = solve(beta_s);
+                    let e = entropy(&sol.weights);
+                    if !e.is_finite() {
+                        return Err(Error::Numerical(format!(
+                            "the reweighted conditional outcome entropy at β = {} is not finite",
+                            crate::error::short(beta_s * s)
+                        )));
+                    }
+                    Ok(Evaluation {
+                        beta_s,
+                        entropy: e,
+                        solution: (sol, refined),
+                    })
+                })?;
+            let t = TargetReport {
+                beta: chosen.beta_s * s,
+                target_entropy: h,
+                achieved_entropy: chosen.entropy,
+                reps_entropy,
+                reached,
+                evaluations,
+            };
+            if !reached {
+                report.notes.push(format!(
+                    "the diversity target {:.3} nats was not reached within the KL bound: the \
+                     widest step reaches {:.3} nats (β = {}); later updates go on widening",
+                    t.target_entropy,
+                    t.achieved_entropy,
+                    crate::error::short(t.beta)
+                ));
+            }
+            let beta = t.beta;
+            report.target = Some(t);
+            let (sol, refined) = chosen.solution;
+            (sol, refined, beta)
+        }
+    };
+    report.quadrature_refined = refined;
     report.epsilon = config.epsilon;
     report.matching = Some("exact".into());
     report.clamped_outcomes = clamped;
@@ -481,8 +632,9 @@ pub fn contextual_empowered_update_with(
         ));
     }
     report_solution(&mut report, &sol, s);
-    report.mu = sol.nu.iter().map(|v| v * config.beta).collect();
-    report.feature_residual = Some(sol.feature_residual);
+    report.mu = sol.nu.iter().map(|v| v * beta).collect();
+    // β = 0 under a target is contextual REPS's solve, which matches no features.
+    report.feature_residual = (beta > 0.0 || target.is_none()).then_some(sol.feature_residual);
     let reference = reference_from_chol(sigma0_chol)?;
     let (new, fit) = fit_conditional(
         policy,
@@ -523,6 +675,8 @@ pub struct ContextualEmpoweredSkills {
     value_features: Arc<dyn FeatureMap>,
     iteration: usize,
     last_features: Option<JointFeatures>,
+    /// The last update's β under a diversity target, the next search's warm start.
+    last_beta: Option<f64>,
 }
 
 impl ContextualEmpoweredSkills {
@@ -534,6 +688,7 @@ impl ContextualEmpoweredSkills {
         config: ContextualEmpoweredConfig,
     ) -> Result<Self, Error> {
         config.validate()?;
+        config.target_entropy_on(&region)?;
         let sigma0_chol = initial.noise.cholesky_factor().clone();
         Ok(ContextualEmpoweredSkills {
             value_features: Arc::new(config.value_features),
@@ -543,6 +698,7 @@ impl ContextualEmpoweredSkills {
             sigma0_chol,
             iteration: 0,
             last_features: None,
+            last_beta: None,
         })
     }
 
@@ -578,15 +734,19 @@ impl ContextualSearchAlgorithm for ContextualEmpoweredSkills {
             .sample_batch(contexts, self.config.seed, self.iteration)
     }
     fn tell(&mut self, batch: &ContextualBatch<'_>) -> Result<UpdateReport, Error> {
-        let up = contextual_empowered_update_with(
+        let up = update(
             &self.policy,
             &self.sigma0_chol,
             batch,
             &self.config,
             self.value_features.as_ref(),
             &self.region,
-            self.iteration,
+            (self.iteration, self.last_beta.unwrap_or(self.config.beta)),
         )?;
+        // β = 0 (an inactive target) says nothing about the scale the next search needs.
+        if let Some(t) = up.report.target.as_ref().filter(|t| t.beta > 0.0) {
+            self.last_beta = Some(t.beta);
+        }
         self.policy = up.policy;
         self.last_features = Some(up.features);
         self.iteration += 1;

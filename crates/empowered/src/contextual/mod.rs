@@ -39,6 +39,7 @@ mod features;
 mod fit;
 mod policy;
 pub mod reps;
+pub mod target;
 
 use crate::algorithm::UpdateReport;
 use crate::error::Error;

@@ -220,16 +220,12 @@ impl CostModel for EmpoweredConfig {
     /// the (k+1)² Hessian and its Cholesky factor, all solver iterations, the weighted fit
     /// (N·d², d³) and, if [`QuadratureConfig::refine`] is on, the refined re-solve's worst
     /// case.
-    /// Under a diversity target every fixed-β solve of the search counts.
+    /// Under a diversity target this is the cost of one fixed-β solve: the search runs
+    /// at most `target_search.max_evaluations + 1` of them (at most 201, checked), one
+    /// after the other on the same matrices, so the memory is the same and the budget
+    /// bounds each solve's work.
     fn update_cost(&self, space: &OutcomeSpace, n: usize, d: usize) -> Result<Cost, Error> {
-        let cost = plain_update_cost(space, self, n, d)?;
-        Ok(match self.target_entropy()? {
-            None => cost,
-            Some(_) => Cost {
-                flops: cost.flops * (self.target_search.max_evaluations as f64 + 1.0),
-                ..cost
-            },
-        })
+        plain_update_cost(space, self, n, d)
     }
 
     fn describe(&self, space: &OutcomeSpace, n: usize, d: usize) -> String {

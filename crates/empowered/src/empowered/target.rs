@@ -326,7 +326,14 @@ pub(crate) fn search<S>(
     let mut evaluations = 0;
     let mut run = |x: f64, evaluations: &mut usize| -> Result<Evaluation<S>, Error> {
         *evaluations += 1;
-        eval(x.exp())
+        // The ends exactly, so that a capped update reports the stated cap.
+        eval(if x >= hi_x {
+            search.max_beta_standardised
+        } else if x <= lo_x {
+            search.min_beta_standardised
+        } else {
+            x.exp()
+        })
     };
     let first = run(start, &mut evaluations)?;
     if (first.entropy - target).abs() <= tol {

@@ -248,3 +248,126 @@ fn the_warm_start_survives_serialisation() {
     let batch = Batch::with_outcomes(&thetas, &rewards, &thetas);
     assert_eq!(a.tell(&batch).unwrap(), b.tell(&batch).unwrap());
 }
+
+mod contextual {
+    use empowered::contextual::target::conditional_outcome_entropy;
+    use empowered::contextual::{
+        contextual_empowered_update, ContextualBatch, ContextualEmpoweredConfig,
+        ContextualEmpoweredSkills, ContextualReps, ContextualRepsConfig,
+        ContextualSearchAlgorithm, LinearGaussianPolicy,
+    };
+    use empowered::empowered::target::entropy_of_std;
+    use empowered::{BoxRegion, Gaussian, QuadratureConfig};
+
+    fn region() -> BoxRegion {
+        BoxRegion::new(vec![-2.0; 2], vec![2.0; 2]).unwrap()
+    }
+
+    fn contexts(t: usize) -> Vec<Vec<f64>> {
+        (0..40)
+            .map(|i| vec![((i * 7 + t) % 11) as f64 / 5.0 - 1.0])
+            .collect()
+    }
+
+    /// θ should track (c, −c): the optimum is one point per context.
+    fn rewards(thetas: &[Vec<f64>], cs: &[Vec<f64>]) -> Vec<f64> {
+        thetas
+            .iter()
+            .zip(cs)
+            .map(|(t, c)| -((t[0] - c[0]).powi(2) + (t[1] + c[0]).powi(2)))
+            .collect()
+    }
+
+    fn config(std: f64) -> ContextualEmpoweredConfig {
+        ContextualEmpoweredConfig {
+            target_outcome_std: Some(vec![std, std]),
+            seed: 2,
+            quadrature: QuadratureConfig {
+                grid_points_per_dim: 16,
+                ..QuadratureConfig::default()
+            },
+            ..ContextualEmpoweredConfig::default()
+        }
+    }
+
+    fn policy(var: f64) -> LinearGaussianPolicy {
+        LinearGaussianPolicy::constant(Gaussian::isotropic(vec![0.0; 2], var).unwrap(), 1).unwrap()
+    }
+
+    #[test]
+    fn contextual_target_keeps_the_kl_bound() {
+        for (std, var) in [(0.05, 0.09), (0.3, 0.0025)] {
+            let cfg = config(std);
+            let h = entropy_of_std(&[std, std]).unwrap();
+            let mut es = ContextualEmpoweredSkills::new(policy(var), region(), cfg.clone()).unwrap();
+            let mut last_h = f64::NAN;
+            for t in 0..25 {
+                let cs = contexts(t);
+                let thetas = es.ask(&cs).unwrap();
+                let r = rewards(&thetas, &cs);
+                let report = es
+                    .tell(&ContextualBatch::with_outcomes(&cs, &thetas, &r, &thetas))
+                    .unwrap();
+                assert!(
+                    report.kl <= cfg.epsilon * (1.0 + 1e-9),
+                    "σ* = {std}, update {t}: KL {} > ε",
+                    report.kl
+                );
+                let target = report.target.as_ref().expect("a targeted update reports it");
+                assert!((target.target_entropy - h).abs() < 1e-12);
+                assert!(target.beta >= 0.0 && target.beta.is_finite());
+                let w = vec![1.0 / thetas.len() as f64; thetas.len()];
+                last_h = conditional_outcome_entropy(&thetas, &cs, &w);
+            }
+            // The policy's conditional spread ends near the target (the reward alone
+            // would shrink it to nothing, and 25 steps reach 30 cm from 5 cm).
+            assert!(
+                (last_h - h).abs() < 0.5,
+                "σ* = {std}: E_c H(O | c) of the last batch {last_h:.3}, target {h:.3}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_contextual_target_below_creps_gives_creps() {
+        let q = policy(0.09);
+        let cs = contexts(0);
+        let thetas = q.sample_batch(&cs, 3, 0).unwrap();
+        let r = rewards(&thetas, &cs);
+        let l0 = q.cov().clone().cholesky().unwrap().l();
+        let cfg = ContextualEmpoweredConfig {
+            target_outcome_entropy: Some(-30.0),
+            ..config(0.1)
+        };
+        let cfg = ContextualEmpoweredConfig {
+            target_outcome_std: None,
+            ..cfg
+        };
+        let batch = ContextualBatch::with_outcomes(&cs, &thetas, &r, &thetas);
+        let up = contextual_empowered_update(&q, &l0, &batch, &cfg, &region(), 0).unwrap();
+        let t = up.report.target.as_ref().unwrap();
+        assert_eq!((t.beta, t.evaluations), (0.0, 0));
+        let mut creps = ContextualReps::new(
+            q,
+            ContextualRepsConfig {
+                epsilon: cfg.epsilon,
+                seed: cfg.seed,
+                ..ContextualRepsConfig::default()
+            },
+        )
+        .unwrap();
+        let reps = creps.tell(&ContextualBatch::new(&cs, &thetas, &r)).unwrap();
+        assert_eq!(up.report.weights, reps.weights);
+    }
+
+    #[test]
+    fn an_infeasible_contextual_target_is_refused() {
+        let err = ContextualEmpoweredSkills::new(policy(0.01), region(), config(2.5)).unwrap_err();
+        assert!(err.to_string().contains("infeasible"), "{err}");
+        let both = ContextualEmpoweredConfig {
+            target_outcome_entropy: Some(-1.0),
+            ..config(0.1)
+        };
+        assert!(both.validate().unwrap_err().to_string().contains("give one"));
+    }
+}
