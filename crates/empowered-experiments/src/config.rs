@@ -131,6 +131,8 @@ const KEYS: [(&str, &[&str]); 6] = [
         &[
             "epsilon",
             "beta",
+            "target_outcome_entropy",
+            "target_outcome_std",
             "features",
             "quadrature",
             "matching",
@@ -143,7 +145,14 @@ const KEYS: [(&str, &[&str]); 6] = [
     ("contextual-reps", &["epsilon"]),
     (
         "contextual-empowered",
-        &["epsilon", "beta", "quadrature", "nu_bound"],
+        &[
+            "epsilon",
+            "beta",
+            "target_outcome_entropy",
+            "target_outcome_std",
+            "quadrature",
+            "nu_bound",
+        ],
     ),
 ];
 

@@ -73,6 +73,10 @@ pub struct IterationRecord {
     /// updates only; the bound ε is on the weights).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub policy_kl: Option<f64>,
+    /// What the diversity target did: the β the update used and the entropy it aimed at
+    /// (settings with `target_outcome_entropy` or `target_outcome_std` only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target: Option<empowered::TargetReport>,
 }
 
 impl IterationRecord {
@@ -104,6 +108,7 @@ impl IterationRecord {
             failures,
             effective_sample_size: None,
             policy_kl: None,
+            target: None,
         }
     }
 
@@ -118,6 +123,7 @@ impl IterationRecord {
         self.covariance_floor_applied = report.covariance_floor_applied;
         self.covariance_floor_directions = report.covariance_floor_directions;
         self.quadrature_refined = report.quadrature_refined;
+        self.target = report.target.clone();
         self
     }
 }

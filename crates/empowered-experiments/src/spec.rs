@@ -67,8 +67,17 @@ pub struct EmpoweredSpec {
     /// KL bound ε; defaults to the experiment's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub epsilon: Option<f64>,
-    /// Outcome-entropy weight β (required).
+    /// Outcome-entropy weight β (required). With a diversity target it is only the first
+    /// update's starting guess for the β the target needs.
     pub beta: f64,
+    /// A diversity target in nats (`EmpoweredConfig::target_outcome_entropy`): β becomes
+    /// the multiplier of H(O) ≥ target. Excludes `target_outcome_std`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_outcome_entropy: Option<f64>,
+    /// A diversity target as one spread per outcome dimension, in outcome units
+    /// (`EmpoweredConfig::target_outcome_std`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_outcome_std: Option<Vec<f64>>,
     /// RBF features.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub features: Option<FeatureConfig>,
@@ -92,6 +101,8 @@ impl EmpoweredSpec {
         EmpoweredSpec {
             epsilon: None,
             beta,
+            target_outcome_entropy: None,
+            target_outcome_std: None,
             features: None,
             quadrature: None,
             matching: None,
@@ -144,8 +155,15 @@ pub struct ContextualEmpoweredSpec {
     /// KL bound ε; defaults to the experiment's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub epsilon: Option<f64>,
-    /// Outcome-entropy weight β (required).
+    /// Outcome-entropy weight β (required; with a target, the first update's starting guess).
     pub beta: f64,
+    /// A diversity target on E_c[H(O | c)] in nats (see
+    /// `ContextualEmpoweredConfig::target_outcome_entropy`). Excludes `target_outcome_std`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_outcome_entropy: Option<f64>,
+    /// The same target as one spread per outcome dimension within a context, in outcome units.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_outcome_std: Option<Vec<f64>>,
     /// Quadrature of each context's outcome integral (default: a 32 × 32 grid).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub quadrature: Option<QuadratureConfig>,
@@ -256,11 +274,32 @@ impl AlgorithmSpec {
     pub fn default_label(&self) -> String {
         match self {
             AlgorithmSpec::Reps(_) => "REPS".into(),
-            AlgorithmSpec::Empowered(s) => format!("β={}", s.beta),
+            AlgorithmSpec::Empowered(s) => target_label(
+                s.target_outcome_entropy,
+                s.target_outcome_std.as_deref(),
+            )
+            .unwrap_or_else(|| format!("β={}", s.beta)),
             AlgorithmSpec::More(_) => "MORE".into(),
             AlgorithmSpec::Cmaes(_) => "CMA-ES".into(),
             AlgorithmSpec::ContextualReps(_) => "cREPS".into(),
-            AlgorithmSpec::ContextualEmpowered(s) => format!("cES β={}", s.beta),
+            AlgorithmSpec::ContextualEmpowered(s) => format!(
+                "cES {}",
+                target_label(s.target_outcome_entropy, s.target_outcome_std.as_deref())
+                    .unwrap_or_else(|| format!("β={}", s.beta))
+            ),
+        }
+    }
+
+    /// Whether the setting states a diversity target (β then found per update).
+    pub fn has_target(&self) -> bool {
+        match self {
+            AlgorithmSpec::Empowered(s) => {
+                s.target_outcome_entropy.is_some() || s.target_outcome_std.is_some()
+            }
+            AlgorithmSpec::ContextualEmpowered(s) => {
+                s.target_outcome_entropy.is_some() || s.target_outcome_std.is_some()
+            }
+            _ => false,
         }
     }
 
@@ -289,6 +328,8 @@ impl AlgorithmSpec {
                 AlgorithmConfig::Empowered(EmpoweredConfig {
                     epsilon: eps(s.epsilon),
                     beta: s.beta,
+                    target_outcome_entropy: s.target_outcome_entropy,
+                    target_outcome_std: s.target_outcome_std.clone(),
                     population_size: d.samples,
                     seed,
                     features: s.features.clone().unwrap_or_default(),
@@ -330,6 +371,8 @@ impl AlgorithmSpec {
                 AlgorithmConfig::ContextualEmpowered(ContextualEmpoweredConfig {
                     epsilon: eps(s.epsilon),
                     beta: s.beta,
+                    target_outcome_entropy: s.target_outcome_entropy,
+                    target_outcome_std: s.target_outcome_std.clone(),
                     seed,
                     quadrature: s.quadrature.unwrap_or(base.quadrature),
                     nu_bound: s.nu_bound.unwrap_or(base.nu_bound),
@@ -391,6 +434,19 @@ impl AlgorithmSpec {
             (_, Start::Episodic { .. }) => return mismatch("a contextual task"),
             (_, Start::Contextual { .. }) => return mismatch("a plain (not contextual) task"),
         })
+    }
+}
+
+/// The label of a diversity target: `σ*=0.05` (equal spreads), `σ*=[0.05, 0.1]`, or
+/// `H*=-3` (nats); `None` without a target.
+fn target_label(entropy: Option<f64>, std: Option<&[f64]>) -> Option<String> {
+    match (entropy, std) {
+        (_, Some(s)) if !s.is_empty() && s.iter().all(|v| *v == s[0]) => {
+            Some(format!("σ*={}", s[0]))
+        }
+        (_, Some(s)) => Some(format!("σ*={s:?}")),
+        (Some(h), None) => Some(format!("H*={h}")),
+        (None, None) => None,
     }
 }
 

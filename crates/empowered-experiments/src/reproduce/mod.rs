@@ -14,6 +14,7 @@ pub mod reaching;
 pub mod report;
 pub mod table;
 pub mod table_tennis;
+pub mod targets;
 
 use std::path::PathBuf;
 

@@ -38,7 +38,7 @@ impl ThesisTable {
             .map(|s| match s.algorithm {
                 AlgorithmSpec::Reps(_) => self.reps,
                 AlgorithmSpec::More(_) => self.more,
-                AlgorithmSpec::Empowered(_) => {
+                AlgorithmSpec::Empowered(_) if !s.algorithm.has_target() => {
                     k += 1;
                     self.empowered.get(k - 1).copied()
                 }

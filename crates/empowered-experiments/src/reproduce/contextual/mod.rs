@@ -65,6 +65,8 @@ pub fn settings(betas: &[f64]) -> Vec<SettingSpec> {
             ContextualEmpoweredSpec {
                 epsilon: None,
                 beta,
+                target_outcome_entropy: None,
+                target_outcome_std: None,
                 quadrature: None,
                 nu_bound: None,
             },

@@ -32,6 +32,11 @@ pub(super) fn figures(
         },
         out.join("fig5_1_learning_curves"),
     )?];
+    written.extend(crate::reproduce::targets::target_figure(
+        results,
+        "Diversity targets on reaching: β and the middle-joint entropy, mean ± std over trials",
+        &out.join("fig_targets"),
+    )?);
     // Figures 5.2 and 5.3 show, per setting, the trial whose final outcome entropy is
     // the median of the setting's trials.
     let n_trials = results.config.trials;

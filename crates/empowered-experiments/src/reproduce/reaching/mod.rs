@@ -20,6 +20,7 @@ use crate::reproduce::claims::{
 };
 use crate::reproduce::driver::{Part, Reproduction};
 use crate::reproduce::table::{comparison_table, ThesisTable};
+use crate::reproduce::targets;
 use crate::reproduce::{ReproduceOptions, ReproduceReport};
 use crate::spec::{AlgorithmSpec, RepsSpec};
 use crate::ExperimentError;
@@ -27,6 +28,12 @@ use crate::ExperimentError;
 /// The β values of our three Empowered Skills settings: the thesis's own, since our
 /// reward is the thesis's formula (`docs/reproductions/reaching.md`).
 pub const BETAS: [f64; 3] = [100.0, 1_000.0, 10_000.0];
+
+/// The target spreads (m, per coordinate of the middle joint) of the diversity-target
+/// settings, fixed before any targeted run by the rule of `docs/diversity-target.md` §6:
+/// the values, kept because they lie between REPS's spread (0.03 mm) and the
+/// largest the outcome box allows (half its side, 2 m).
+pub const TARGET_STDS: [f64; 2] = [0.02, 0.05];
 
 /// The thesis's claim on the middle joint's spread: REPS covers less than this area (m²).
 pub const REPS_HULL_LIMIT: f64 = 0.01e-6;
@@ -62,6 +69,7 @@ pub fn thesis_table() -> ThesisTable {
 pub fn reaching_config(opts: &ReproduceOptions) -> ExperimentConfig {
     let mut settings = vec![SettingSpec::new(AlgorithmSpec::Reps(RepsSpec::default()))];
     settings.extend(BETAS.iter().map(|b| SettingSpec::empowered(*b)));
+    settings.extend(TARGET_STDS.iter().map(|s| targets::target_setting(*s, 2, None)));
     if !opts.skip_baselines {
         settings.push(baselines::more());
         settings.push(baselines::cmaes(CMAES_SIGMA0));
@@ -127,6 +135,7 @@ fn tables(results: &ExperimentResults<ReachingTrace>, claims: &[Claim]) -> Strin
         "its table",
     );
     table.push_str(&hull_table(&results.summaries, &hull_areas(results)));
+    table.push_str(&targets::target_table(results, 2, (100.0, "cm")));
     table
 }
 
@@ -180,6 +189,7 @@ pub fn claims(results: &ExperimentResults<ReachingTrace>) -> Vec<Claim> {
     let (summaries, config) = (&results.summaries, &results.config);
     let hulls = hull_areas(results);
     let mut out = vec![converged_claim_of("reaching.converged", summaries)];
+    out.extend(targets::target_claims(results, "reaching"));
     let n = config.trials;
     let find = |f: fn(&AlgorithmSpec) -> bool| config.settings.iter().position(|s| f(&s.algorithm));
     let reps = find(|a| matches!(a, AlgorithmSpec::Reps(_)));

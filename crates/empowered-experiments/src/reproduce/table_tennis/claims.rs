@@ -38,6 +38,10 @@ pub(super) fn claims(
             2,
         ),
     ];
+    out.extend(crate::reproduce::targets::target_claims(
+        landing,
+        &id("exp1"),
+    ));
     let c1 = &landing.config;
     let es = empowered_indices(c1);
     let (Some(reps), true) = (reps_index(c1), es.len() >= 2) else {

@@ -174,6 +174,7 @@ pub(super) fn tables(
     let betas: Vec<String> = c1
         .settings
         .iter()
+        .filter(|s| !s.algorithm.has_target())
         .filter_map(|s| s.algorithm.beta())
         .map(|b| b.to_string())
         .collect();
@@ -220,6 +221,11 @@ pub(super) fn tables(
     out.push_str(&failure_table(
         "Failure reasons of the final policies (experiment 1)",
         landing,
+    ));
+    out.push_str(&crate::reproduce::targets::target_table(
+        landing,
+        2,
+        (100.0, "cm"),
     ));
     out.push_str(&format!(
         "\n# Robot table tennis, {} (no thesis numbers)\n\n",

@@ -56,6 +56,12 @@ pub const REWARD_OFFSET: f64 = 0.05;
 /// experiment keeps the default 64 × 64 grid.
 pub const SPEED_GRID_POINTS: usize = 1024;
 
+/// The target landing spreads (m, per coordinate) of the diversity-target settings of
+/// experiment 1, fixed before any targeted run by the rule of `docs/diversity-target.md`
+/// §6: the values, kept because they lie between REPS's spread (6 mm) and the
+/// largest the half-table box allows (half its width, 0.76 m).
+pub const TARGET_STDS: [f64; 3] = [0.03, 0.06, 0.10];
+
 /// CMA-ES's initial step size, in units of the task's initial standard deviations.
 pub const CMAES_SIGMA0: f64 = 1.0;
 
@@ -128,6 +134,13 @@ pub fn experiment_config(opts: &ReproduceOptions, experiment: Experiment) -> Exp
             ..EmpoweredSpec::new(*b)
         }))
     }));
+    if experiment == Experiment::LandingPoint {
+        settings.extend(
+            TARGET_STDS
+                .iter()
+                .map(|s| crate::reproduce::targets::target_setting(*s, 2, quadrature)),
+        );
+    }
     if !opts.skip_baselines {
         settings.push(baselines::more());
         settings.push(baselines::cmaes(CMAES_SIGMA0));
@@ -211,6 +224,11 @@ pub fn reproduction(
             let task = task_for(&r[0].config, Experiment::LandingPoint)?;
             let mut written = figures::robot_figure(&r[0], &task, out)?;
             written.extend(figures::landing_figures(&r[0], task.config(), out)?);
+            written.extend(crate::reproduce::targets::target_figure(
+                &r[0],
+                "Diversity targets on table tennis: β and the landing-point entropy, mean ± std over trials",
+                &out.join("fig_targets"),
+            )?);
             written.extend(figures::speed_figures(&r[1], task.config(), out)?);
             Ok(written)
         },
@@ -241,13 +259,16 @@ pub fn reproduce_with(
     driver::run(&reproduction(landing.clone(), speed.clone()), opts)
 }
 
-/// Indices of the Empowered Skills settings, in their order in the configuration.
+/// Indices of the fixed-β Empowered Skills settings, in their order in the configuration
+/// (the diversity-target settings are [`crate::reproduce::targets`]'s).
 pub(crate) fn empowered_indices(config: &ExperimentConfig) -> Vec<usize> {
     config
         .settings
         .iter()
         .enumerate()
-        .filter(|(_, s)| matches!(s.algorithm, AlgorithmSpec::Empowered(_)))
+        .filter(|(_, s)| {
+            matches!(s.algorithm, AlgorithmSpec::Empowered(_)) && !s.algorithm.has_target()
+        })
         .map(|(i, _)| i)
         .collect()
 }

@@ -1,0 +1,281 @@
+//! The diversity-target rows of the reproductions: Empowered Skills told how spread the
+//! outcomes should be (`target_outcome_std`) instead of a β, with β found in every update
+//! as the multiplier of H(O) ≥ h* (`docs/diversity-target.md`). This module builds such
+//! settings, their table beside the β rows, their claim (each target met within
+//! [`TARGET_TOLERANCE`] nats in at least [`TARGET_TRIAL_SHARE`] of the trials) and the
+//! figure of β and the entropy aimed at over the iterations.
+
+use std::path::{Path, PathBuf};
+
+use empowered::empowered::target::{entropy_of_std, HALF_LN_2PI_E};
+use empowered::QuadratureConfig;
+use empowered_plot::{learning_curves, CurvePanel, CurveSeries, LearningCurves};
+
+use crate::config::SettingSpec;
+use crate::experiment::{ExperimentResults, Stat};
+use crate::reproduce::claim::Claim;
+use crate::reproduce::figures::plot_error;
+use crate::reproduce::table::fmt;
+use crate::runner::TrialResult;
+use crate::spec::{AlgorithmSpec, EmpoweredSpec};
+use crate::ExperimentError;
+
+/// How close (nats) a trial's final outcome entropy must come to its target.
+pub const TARGET_TOLERANCE: f64 = 0.5;
+
+/// The share of trials that must end within [`TARGET_TOLERANCE`] (4 of 5).
+pub const TARGET_TRIAL_SHARE: f64 = 0.8;
+
+/// The updates at the end of a trial over which the β it needed is summarised.
+pub const LAST_UPDATES: usize = 10;
+
+/// An Empowered Skills setting with the target spread `std` (outcome units) in every
+/// outcome dimension; β starts at 0, so the first search starts at one reward standard
+/// deviation.
+pub fn target_setting(std: f64, dim: usize, quadrature: Option<QuadratureConfig>) -> SettingSpec {
+    SettingSpec::new(AlgorithmSpec::Empowered(EmpoweredSpec {
+        target_outcome_std: Some(vec![std; dim]),
+        quadrature,
+        ..EmpoweredSpec::new(0.0)
+    }))
+}
+
+/// The spread σ (outcome units, per dimension) of a `dim`-dimensional isotropic Gaussian
+/// with entropy `h`: the inverse of [`entropy_of_std`].
+pub fn spread_of_entropy(h: f64, dim: usize) -> f64 {
+    (h / dim as f64 - HALF_LN_2PI_E).exp()
+}
+
+/// The target entropy h* of a setting (`None` without a target).
+pub fn target_of(spec: &AlgorithmSpec) -> Option<f64> {
+    match spec {
+        AlgorithmSpec::Empowered(e) => match (&e.target_outcome_std, e.target_outcome_entropy) {
+            (Some(s), _) => entropy_of_std(s).ok(),
+            (None, h) => h,
+        },
+        _ => None,
+    }
+}
+
+/// The β a trial needed: the median β of its last [`LAST_UPDATES`] updates.
+fn trial_beta<Tr>(t: &TrialResult<Tr>) -> f64 {
+    let mut b: Vec<f64> = t
+        .records
+        .iter()
+        .filter_map(|r| r.target.as_ref().map(|x| x.beta))
+        .collect();
+    let tail = b.split_off(b.len().saturating_sub(LAST_UPDATES));
+    median(tail)
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[(v.len() - 1) / 2]
+}
+
+/// One target setting's numbers: per trial the final outcome entropy and the β needed.
+struct TargetRow {
+    index: usize,
+    target: f64,
+    final_h: Vec<f64>,
+    beta: Vec<f64>,
+    reached: f64,
+}
+
+impl TargetRow {
+    fn within(&self) -> usize {
+        self.final_h
+            .iter()
+            .filter(|h| (*h - self.target).abs() <= TARGET_TOLERANCE)
+            .count()
+    }
+}
+
+fn rows<Tr>(results: &ExperimentResults<Tr>) -> Vec<TargetRow> {
+    results
+        .config
+        .settings
+        .iter()
+        .enumerate()
+        .filter_map(|(i, s)| target_of(&s.algorithm).map(|h| (i, h)))
+        .map(|(index, target)| {
+            let trials = &results.trials[index];
+            let updates: Vec<bool> = trials
+                .iter()
+                .flat_map(|t| t.records.iter().filter_map(|r| r.target.as_ref()))
+                .map(|t| t.reached)
+                .collect();
+            TargetRow {
+                index,
+                target,
+                final_h: trials
+                    .iter()
+                    .filter_map(|t| t.records.last().map(|r| r.outcome_entropy))
+                    .collect(),
+                beta: trials.iter().map(trial_beta).collect(),
+                reached: updates.iter().filter(|r| **r).count() as f64
+                    / updates.len().max(1) as f64,
+            }
+        })
+        .collect()
+}
+
+/// `x` with three significant digits (scientific outside 0.01–10⁴).
+fn sig(x: f64) -> String {
+    if !x.is_finite() {
+        return "–".into();
+    }
+    if x == 0.0 {
+        return "0".into();
+    }
+    let e = x.abs().log10().floor();
+    if (-2.0..4.0).contains(&e) {
+        format!("{x:.*}", (2.0 - e).max(0.0) as usize)
+    } else {
+        format!("{x:.2e}")
+    }
+}
+
+/// The table of the target rows beside the β rows: the spread each achieved (the
+/// isotropic spread with the final outcome entropy, in `unit` = outcome units × `scale`),
+/// the β the target needed, and the reward.
+pub fn target_table<Tr>(
+    results: &ExperimentResults<Tr>,
+    dim: usize,
+    (scale, unit): (f64, &str),
+) -> String {
+    let rows = rows(results);
+    if rows.is_empty() {
+        return String::new();
+    }
+    let n = results.config.trials;
+    let mut out = format!(
+        "\n## Diversity targets beside the β rows\n\nA target setting states a spread σ* per outcome dimension (converted to h* = {dim}·ln(σ*·√(2πe)) nats) and finds β in every update as the multiplier of H(O) ≥ h* (`docs/diversity-target.md`). Achieved spread: the σ of an isotropic Gaussian with the final policy's outcome entropy, mean over trials. β needed: per trial the median β of its last {LAST_UPDATES} updates, median and range over trials. Met: trials whose final outcome entropy lies within {TARGET_TOLERANCE} nats of h*. At target: the share of all updates whose reweighted batch met h* (the rest were out of reach within the KL step).\n\n| setting | h* [nats] | outcome entropy | achieved spread [{unit}] | β needed | met | at target | average reward |\n|---|---|---|---|---|---|---|---|\n"
+    );
+    for (i, s) in results.config.settings.iter().enumerate() {
+        let AlgorithmSpec::Empowered(e) = &s.algorithm else {
+            continue;
+        };
+        let sum = &results.summaries[i];
+        let spread = spread_of_entropy(sum.outcome_entropy.mean, dim) * scale;
+        match rows.iter().find(|r| r.index == i) {
+            None => out.push_str(&format!(
+                "| {} | – | {} | {} | {} (fixed) | – | – | {} |\n",
+                sum.label,
+                fmt(&sum.outcome_entropy, 2),
+                sig(spread),
+                e.beta,
+                fmt(&sum.mean_reward, 2)
+            )),
+            Some(r) => {
+                let finite: Vec<f64> = r.beta.iter().copied().filter(|b| b.is_finite()).collect();
+                let lo = finite.iter().copied().fold(f64::INFINITY, f64::min);
+                let hi = finite.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                out.push_str(&format!(
+                    "| {} | {:.2} | {} | {} | {} ({}–{}) | {}/{n} | {:.0} % | {} |\n",
+                    sum.label,
+                    r.target,
+                    fmt(&sum.outcome_entropy, 2),
+                    sig(spread),
+                    sig(median(finite.clone())),
+                    sig(lo),
+                    sig(hi),
+                    r.within(),
+                    100.0 * r.reached,
+                    fmt(&sum.mean_reward, 2)
+                ));
+            }
+        }
+    }
+    out
+}
+
+/// Per target setting: it ends within [`TARGET_TOLERANCE`] nats of its target in at least
+/// [`TARGET_TRIAL_SHARE`] of the trials.
+pub fn target_claims<Tr>(results: &ExperimentResults<Tr>, prefix: &str) -> Vec<Claim> {
+    let n = results.config.trials;
+    let needed = (TARGET_TRIAL_SHARE * n as f64).ceil() as usize;
+    rows(results)
+        .iter()
+        .map(|r| {
+            let label = &results.summaries[r.index].label;
+            let mean = Stat::of(&r.final_h).mean;
+            Claim::new(
+                format!("{prefix}.target.{}", results.config.settings[r.index].slug()),
+                format!(
+                    "{label} ends within {TARGET_TOLERANCE} nats of its target {:.2} in ≥ {needed} of {n} trials",
+                    r.target
+                ),
+            )
+            .ours(format!(
+                "{} of {n} (final outcome entropy {mean:.2}, β {})",
+                r.within(),
+                sig(median(r.beta.clone()))
+            ))
+            .number("within", r.within() as f64)
+            .number("target", r.target)
+            .number("final_entropy", mean)
+            .number("beta", median(r.beta.clone()))
+            .holds(r.within() >= needed)
+        })
+        .collect()
+}
+
+/// The figure of the target settings over the iterations: the β each update used (log
+/// scale) and, per setting, the entropy aimed at beside the one the reweighted batch
+/// reached and the batch's own; mean ± std over trials. `None` without target settings.
+pub fn target_figure<Tr>(
+    results: &ExperimentResults<Tr>,
+    title: &str,
+    stem: &Path,
+) -> Result<Option<PathBuf>, ExperimentError> {
+    let rows = rows(results);
+    if rows.is_empty() {
+        return Ok(None);
+    }
+    let mut beta = Vec::new();
+    let mut entropy = Vec::new();
+    for r in &rows {
+        let trials = &results.trials[r.index];
+        let label = &results.summaries[r.index].label;
+        let updates = trials
+            .iter()
+            .map(|t| t.records.iter().filter(|x| x.target.is_some()).count())
+            .min()
+            .unwrap_or(0);
+        let col = |f: &dyn Fn(&crate::runner::IterationRecord) -> f64| -> (Vec<f64>, Vec<f64>) {
+            (0..updates)
+                .map(|k| {
+                    let v: Vec<f64> = trials.iter().map(|t| f(&t.records[k])).collect();
+                    let s = Stat::of(&v);
+                    (s.mean, s.std)
+                })
+                .unzip()
+        };
+        let field = |g: fn(&empowered::TargetReport) -> f64| {
+            move |x: &crate::runner::IterationRecord| x.target.as_ref().map_or(f64::NAN, g)
+        };
+        // β spans decades between updates; its log keeps the figure readable.
+        let (m, s) = col(&|x| field(|t| t.beta.max(1e-12).log10())(x));
+        beta.push(CurveSeries::new(label.clone(), m).with_std(s));
+        let (m, _) = col(&field(|t| t.target_entropy));
+        entropy.push(CurveSeries::new(format!("{label}: h*"), m));
+        let (m, s) = col(&field(|t| t.achieved_entropy));
+        entropy.push(CurveSeries::new(format!("{label}: reweighted"), m).with_std(s));
+        let (m, s) = col(&|x| x.outcome_entropy);
+        entropy.push(CurveSeries::new(format!("{label}: batch"), m).with_std(s));
+    }
+    let fig = LearningCurves::new(vec![
+        CurvePanel::new("β used by each update", "log10 β (reward units)", beta),
+        CurvePanel::new(
+            "Outcome entropy: aimed at, reweighted, batch",
+            "entropy [nats]",
+            entropy,
+        ),
+    ])
+    .with_title(title);
+    Ok(Some(learning_curves(&fig, stem).map_err(plot_error)?.png))
+}
