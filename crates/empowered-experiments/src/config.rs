@@ -221,7 +221,11 @@ impl SettingSpec {
 
     /// A file-system-safe version of the label.
     pub fn slug(&self) -> String {
-        let l = self.label().replace('β', "beta");
+        let l = self
+            .label()
+            .replace('β', "beta")
+            .replace("σ*", "sigma")
+            .replace("H*", "h");
         l.chars()
             .map(|c| {
                 if c.is_ascii_alphanumeric() || c == '.' || c == '-' {

@@ -274,11 +274,10 @@ impl AlgorithmSpec {
     pub fn default_label(&self) -> String {
         match self {
             AlgorithmSpec::Reps(_) => "REPS".into(),
-            AlgorithmSpec::Empowered(s) => target_label(
-                s.target_outcome_entropy,
-                s.target_outcome_std.as_deref(),
-            )
-            .unwrap_or_else(|| format!("β={}", s.beta)),
+            AlgorithmSpec::Empowered(s) => {
+                target_label(s.target_outcome_entropy, s.target_outcome_std.as_deref())
+                    .unwrap_or_else(|| format!("β={}", s.beta))
+            }
             AlgorithmSpec::More(_) => "MORE".into(),
             AlgorithmSpec::Cmaes(_) => "CMA-ES".into(),
             AlgorithmSpec::ContextualReps(_) => "cREPS".into(),
@@ -546,6 +545,15 @@ mod tests {
             ("algorithm = \"empowered\"", false),
             ("algorithm = \"contextual-empowered\"\nbeta = 2.0", true),
             ("algorithm = \"contextual-reps\"\ngamma = 0.9", false),
+            (
+                "algorithm = \"empowered\"\nbeta = 0.0\ntarget_outcome_std = [0.05, 0.05]",
+                true,
+            ),
+            (
+                "algorithm = \"contextual-empowered\"\nbeta = 0.0\ntarget_outcome_entropy = -3.0",
+                true,
+            ),
+            ("algorithm = \"reps\"\ntarget_outcome_std = [0.05]", false),
         ] {
             assert_eq!(toml::from_str::<AlgorithmSpec>(toml).is_ok(), ok, "{toml}");
         }
@@ -569,6 +577,35 @@ mod tests {
             .validate(&d())
             .unwrap_err();
         assert!(e.to_string().contains("beta"), "{e}");
+    }
+
+    #[test]
+    fn a_target_reaches_the_configuration_and_the_label() {
+        let spec: AlgorithmSpec = toml::from_str(
+            "algorithm = \"empowered\"\nbeta = 0.0\ntarget_outcome_std = [0.02, 0.02]",
+        )
+        .unwrap();
+        assert!(spec.has_target());
+        assert_eq!(spec.default_label(), "σ*=0.02");
+        let AlgorithmConfig::Empowered(c) = spec.config(&d(), 0) else {
+            panic!("Empowered Skills")
+        };
+        assert_eq!(c.target_outcome_std, Some(vec![0.02, 0.02]));
+        let both: AlgorithmSpec = toml::from_str(
+            "algorithm = \"empowered\"\nbeta = 0.0\ntarget_outcome_std = [0.02]\ntarget_outcome_entropy = -3.0",
+        )
+        .unwrap();
+        let e = both.validate(&d()).unwrap_err();
+        assert!(e.to_string().contains("give one of them"), "{e}");
+        let ctx: AlgorithmSpec = toml::from_str(
+            "algorithm = \"contextual-empowered\"\nbeta = 0.0\ntarget_outcome_entropy = -3.0",
+        )
+        .unwrap();
+        assert_eq!(ctx.default_label(), "cES H*=-3");
+        let AlgorithmConfig::ContextualEmpowered(c) = ctx.config(&d(), 0) else {
+            panic!("contextual Empowered Skills")
+        };
+        assert_eq!(c.target_outcome_entropy, Some(-3.0));
     }
 
     #[test]

@@ -9,14 +9,14 @@ use std::path::{Path, PathBuf};
 
 use empowered::empowered::target::{entropy_of_std, HALF_LN_2PI_E};
 use empowered::QuadratureConfig;
-use empowered_plot::{learning_curves, CurvePanel, CurveSeries, LearningCurves};
+use empowered_plot::{learning_curves, palette, CurvePanel, CurveSeries, LearningCurves, Rgb};
 
 use crate::config::SettingSpec;
 use crate::experiment::{ExperimentResults, Stat};
 use crate::reproduce::claim::Claim;
 use crate::reproduce::figures::plot_error;
 use crate::reproduce::table::fmt;
-use crate::runner::TrialResult;
+use crate::runner::{IterationRecord, TrialResult};
 use crate::spec::{AlgorithmSpec, EmpoweredSpec};
 use crate::ExperimentError;
 
@@ -224,9 +224,10 @@ pub fn target_claims<Tr>(results: &ExperimentResults<Tr>, prefix: &str) -> Vec<C
         .collect()
 }
 
-/// The figure of the target settings over the iterations: the β each update used (log
-/// scale) and, per setting, the entropy aimed at beside the one the reweighted batch
-/// reached and the batch's own; mean ± std over trials. `None` without target settings.
+/// The figure of the target settings over the iterations: the β each update used
+/// (symmetric log, so that β = 0, an inactive target, shows) and, per setting, the
+/// entropy aimed at (grey) beside the batch's outcome entropy; mean ± std over trials.
+/// `None` without target settings.
 pub fn target_figure<Tr>(
     results: &ExperimentResults<Tr>,
     title: &str,
@@ -238,7 +239,7 @@ pub fn target_figure<Tr>(
     }
     let mut beta = Vec::new();
     let mut entropy = Vec::new();
-    for r in &rows {
+    for (k, r) in rows.iter().enumerate() {
         let trials = &results.trials[r.index];
         let label = &results.summaries[r.index].label;
         let updates = trials
@@ -246,32 +247,54 @@ pub fn target_figure<Tr>(
             .map(|t| t.records.iter().filter(|x| x.target.is_some()).count())
             .min()
             .unwrap_or(0);
-        let col = |f: &dyn Fn(&crate::runner::IterationRecord) -> f64| -> (Vec<f64>, Vec<f64>) {
+        let col = |f: &dyn Fn(&IterationRecord) -> f64| -> (Vec<f64>, Vec<f64>) {
             (0..updates)
-                .map(|k| {
-                    let v: Vec<f64> = trials.iter().map(|t| f(&t.records[k])).collect();
+                .map(|i| {
+                    let v: Vec<f64> = trials.iter().map(|t| f(&t.records[i])).collect();
                     let s = Stat::of(&v);
                     (s.mean, s.std)
                 })
                 .unzip()
         };
-        let field = |g: fn(&empowered::TargetReport) -> f64| {
-            move |x: &crate::runner::IterationRecord| x.target.as_ref().map_or(f64::NAN, g)
+        let of = |g: fn(&empowered::TargetReport) -> f64| {
+            move |x: &IterationRecord| x.target.as_ref().map_or(f64::NAN, g)
         };
-        // β spans decades between updates; its log keeps the figure readable.
-        let (m, s) = col(&|x| field(|t| t.beta.max(1e-12).log10())(x));
-        beta.push(CurveSeries::new(label.clone(), m).with_std(s));
-        let (m, _) = col(&field(|t| t.target_entropy));
-        entropy.push(CurveSeries::new(format!("{label}: h*"), m));
-        let (m, s) = col(&field(|t| t.achieved_entropy));
-        entropy.push(CurveSeries::new(format!("{label}: reweighted"), m).with_std(s));
+        let colour = palette(k);
+        let (m, s) = col(&of(|t| t.beta));
+        beta.push(
+            CurveSeries::new(label.clone(), m)
+                .with_std(s)
+                .with_color(colour),
+        );
         let (m, s) = col(&|x| x.outcome_entropy);
-        entropy.push(CurveSeries::new(format!("{label}: batch"), m).with_std(s));
+        entropy.push(
+            CurveSeries::new(format!("{label}: batch"), m)
+                .with_std(s)
+                .with_color(colour),
+        );
+        let (m, _) = col(&of(|t| t.target_entropy));
+        entropy.push(CurveSeries::new(format!("{label}: h*"), m).with_color(Rgb::GREY));
     }
+    // Linear below a tenth of the smallest β a target needed, logarithmic above.
+    let smallest = rows
+        .iter()
+        .map(|r| median(r.beta.clone()))
+        .filter(|b| b.is_finite() && *b > 0.0)
+        .fold(f64::INFINITY, f64::min);
+    let linthresh = if smallest.is_finite() {
+        10f64.powf((smallest / 10.0).log10().floor())
+    } else {
+        1.0
+    };
     let fig = LearningCurves::new(vec![
-        CurvePanel::new("β used by each update", "log10 β (reward units)", beta),
         CurvePanel::new(
-            "Outcome entropy: aimed at, reweighted, batch",
+            "β used by each update",
+            "β (reward units, symmetric log)",
+            beta,
+        )
+        .symlog(linthresh),
+        CurvePanel::new(
+            "Outcome entropy: batch and target h* (grey)",
             "entropy [nats]",
             entropy,
         ),

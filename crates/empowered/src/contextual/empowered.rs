@@ -28,7 +28,9 @@ use crate::reps::{check_beta, check_epsilon, standardize};
 
 use super::target::conditional_outcome_entropy;
 use crate::algorithm::TargetReport;
-use crate::empowered::target::{check_target_for_space, resolve_target, search, Evaluation, TargetSearch};
+use crate::empowered::target::{
+    check_target_for_space, resolve_target, search, Evaluation, TargetSearch,
+};
 use crate::outcome::OutcomeSpace;
 
 /// Hyper-parameters of contextual Empowered Skills.
@@ -560,7 +562,18 @@ fn update(
         kappa: &kappa,
         hessian_nodes: hessian_nodes.as_deref(),
     };
-    let solve = |beta_s: f64| solve_at_beta(term, beta_s, (&r, &psi, eta0), &quad, &outcomes, &features, config, &opts);
+    let solve = |beta_s: f64| {
+        solve_at_beta(
+            term,
+            beta_s,
+            (&r, &psi, eta0),
+            &quad,
+            &outcomes,
+            &features,
+            config,
+            &opts,
+        )
+    };
     let mut report = UpdateReport::blank("contextual_empowered", iteration, policy.entropy());
     let (sol, refined, beta) = match target {
         None => {

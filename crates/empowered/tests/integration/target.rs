@@ -253,8 +253,8 @@ mod contextual {
     use empowered::contextual::target::conditional_outcome_entropy;
     use empowered::contextual::{
         contextual_empowered_update, ContextualBatch, ContextualEmpoweredConfig,
-        ContextualEmpoweredSkills, ContextualReps, ContextualRepsConfig,
-        ContextualSearchAlgorithm, LinearGaussianPolicy,
+        ContextualEmpoweredSkills, ContextualReps, ContextualRepsConfig, ContextualSearchAlgorithm,
+        LinearGaussianPolicy,
     };
     use empowered::empowered::target::entropy_of_std;
     use empowered::{BoxRegion, Gaussian, QuadratureConfig};
@@ -299,7 +299,8 @@ mod contextual {
         for (std, var) in [(0.05, 0.09), (0.3, 0.0025)] {
             let cfg = config(std);
             let h = entropy_of_std(&[std, std]).unwrap();
-            let mut es = ContextualEmpoweredSkills::new(policy(var), region(), cfg.clone()).unwrap();
+            let mut es =
+                ContextualEmpoweredSkills::new(policy(var), region(), cfg.clone()).unwrap();
             let mut last_h = f64::NAN;
             for t in 0..25 {
                 let cs = contexts(t);
@@ -313,7 +314,10 @@ mod contextual {
                     "σ* = {std}, update {t}: KL {} > ε",
                     report.kl
                 );
-                let target = report.target.as_ref().expect("a targeted update reports it");
+                let target = report
+                    .target
+                    .as_ref()
+                    .expect("a targeted update reports it");
                 assert!((target.target_entropy - h).abs() < 1e-12);
                 assert!(target.beta >= 0.0 && target.beta.is_finite());
                 let w = vec![1.0 / thetas.len() as f64; thetas.len()];
@@ -368,6 +372,10 @@ mod contextual {
             target_outcome_entropy: Some(-1.0),
             ..config(0.1)
         };
-        assert!(both.validate().unwrap_err().to_string().contains("give one"));
+        assert!(both
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("give one"));
     }
 }

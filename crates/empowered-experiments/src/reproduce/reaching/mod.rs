@@ -69,7 +69,11 @@ pub fn thesis_table() -> ThesisTable {
 pub fn reaching_config(opts: &ReproduceOptions) -> ExperimentConfig {
     let mut settings = vec![SettingSpec::new(AlgorithmSpec::Reps(RepsSpec::default()))];
     settings.extend(BETAS.iter().map(|b| SettingSpec::empowered(*b)));
-    settings.extend(TARGET_STDS.iter().map(|s| targets::target_setting(*s, 2, None)));
+    settings.extend(
+        TARGET_STDS
+            .iter()
+            .map(|s| targets::target_setting(*s, 2, None)),
+    );
     if !opts.skip_baselines {
         settings.push(baselines::more());
         settings.push(baselines::cmaes(CMAES_SIGMA0));
