@@ -132,8 +132,15 @@ class CmaEs(SearchAlgorithm):
 class EmpoweredSkills(SearchAlgorithm):
     """Empowered Skills over the outcome box [lower, upper], or over ``categories=K``
     finite outcomes. Keywords: the fields of ``EmpoweredConfig`` (epsilon, beta,
-    population_size, seed, features, quadrature, matching, nu_bound, max_iterations,
-    covariance_floor)."""
+    target_outcome_std, target_outcome_entropy, target_search, population_size, seed,
+    features, quadrature, matching, nu_bound, max_iterations, covariance_floor).
+
+    Say how diverse, not which β: ``target_outcome_std=[0.05, 0.05]`` (one spread per
+    outcome dimension, outcome units) or ``target_outcome_entropy=h`` (nats) makes every
+    update maximise the reward subject to the reweighted outcomes' entropy ≥ the target,
+    β found per update as the constraint's multiplier; ``report.to_dict()["target"]``
+    holds the β used and the entropy aimed at. β is in reward units and does not transfer
+    between tasks; a spread does."""
 
     def __init__(
         self,
@@ -190,8 +197,11 @@ class ContextualReps(ContextualSearchAlgorithm):
 
 class ContextualEmpoweredSkills(ContextualSearchAlgorithm):
     """Contextual Empowered Skills over the outcome box [lower, upper]. Keywords: the fields
-    of ``ContextualEmpoweredConfig`` (epsilon, beta, seed, features, quadrature, nu_bound,
-    max_iterations, feature_tolerance, value_features, regularizer, budget)."""
+    of ``ContextualEmpoweredConfig`` (epsilon, beta, target_outcome_std,
+    target_outcome_entropy, target_search, seed, features, quadrature, nu_bound,
+    max_iterations, feature_tolerance, value_features, regularizer, budget).
+    ``target_outcome_std`` / ``target_outcome_entropy`` set a target on E_c[H(O | c)] (the
+    spread within one context) instead of β."""
 
     def __init__(
         self,

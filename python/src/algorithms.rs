@@ -310,6 +310,13 @@ impl CmaEs {
 
 algorithm_class!(
     /// Empowered Skills: REPS plus β times the entropy of the outcomes.
+    ///
+    /// Say how diverse, not which β: `target_outcome_std=[σ₁, …]` (one spread per outcome
+    /// dimension, in outcome units) or `target_outcome_entropy=h` (nats) makes every update
+    /// maximise the reward subject to the reweighted outcomes' entropy ≥ the target, with β
+    /// found per update as the constraint's multiplier (each report's `to_dict()["target"]`
+    /// holds the β used and the entropy aimed at). β is in reward units and does not
+    /// transfer between tasks; a spread does. Give β when you know its scale for the task.
     EmpoweredSkills(RsEmpowered) {
         fn outcome_space(&self) -> Option<&OutcomeSpace> {
             Some(RsEmpowered::outcome_space(self))

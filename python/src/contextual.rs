@@ -215,6 +215,10 @@ impl ContextualReps {
 
 contextual_class!(
     /// Contextual Empowered Skills over the outcome box [lower, upper].
+    ///
+    /// `target_outcome_std=[σ₁, …]` (the spread within one context, outcome units) or
+    /// `target_outcome_entropy=h` (nats) replaces β by a target on E_c[H(O | c)], with β
+    /// found per update as its multiplier.
     ContextualEmpoweredSkills(RsContextualEmpowered)
 );
 

@@ -1,0 +1,126 @@
+"""The diversity target from Python: target_outcome_std / target_outcome_entropy on
+EmpoweredSkills and ContextualEmpoweredSkills, the β and entropy every update reports, the
+KL bound under the target, and the refusals of malformed or infeasible targets."""
+
+import math
+
+import numpy as np
+import pytest
+
+import empowered as em
+
+HALF_LN_2PI_E = 0.5 * math.log(2 * math.pi * math.e)
+
+
+def entropy_of_std(stds):
+    return sum(math.log(s) + HALF_LN_2PI_E for s in stds)
+
+
+def point_reward(thetas):
+    # A point optimum: without a target REPS collapses the outcomes onto it.
+    return -((thetas[:, 0] - 0.3) ** 2 + (thetas[:, 1] + 0.2) ** 2)
+
+
+def run_plain(es, iterations):
+    reports = []
+    for _ in range(iterations):
+        thetas = es.ask()
+        reports.append(es.tell(thetas, point_reward(thetas), thetas[:, :2]))
+    return reports
+
+
+def test_target_std_sets_the_entropy_aimed_at_and_reports_beta():
+    dist = em.Gaussian(np.zeros(2), 0.09 * np.eye(2))
+    es = em.EmpoweredSkills(
+        dist, [-1, -1], [1, 1], target_outcome_std=[0.1, 0.1], epsilon=0.5,
+        population_size=40, seed=3, quadrature={"grid_points_per_dim": 32},
+    )
+    h = entropy_of_std([0.1, 0.1])
+    for r in run_plain(es, 12):
+        assert r.kl <= 0.5 * (1 + 1e-9)
+        t = r.to_dict()["target"]
+        assert t["target_entropy"] == pytest.approx(h, abs=1e-12)
+        assert t["beta"] >= 0 and math.isfinite(t["beta"])
+        assert math.isfinite(t["achieved_entropy"])
+        assert isinstance(t["reached"], bool)
+    # The reward alone would shrink the spread to nothing; the target holds it near 0.1.
+    last = es.ask()
+    cov = np.cov(last[:, :2].T)
+    spread = math.exp(0.5 * math.log(np.linalg.det(cov)) / 2)
+    assert 0.05 < spread < 0.2, spread
+
+
+def test_target_entropy_keyword_equals_the_converted_spread():
+    dist = em.Gaussian(np.zeros(2), 0.09 * np.eye(2))
+    kw = dict(epsilon=0.5, population_size=30, seed=5, quadrature={"grid_points_per_dim": 16})
+    a = em.EmpoweredSkills(dist, [-1, -1], [1, 1], target_outcome_std=[0.05, 0.2], **kw)
+    b = em.EmpoweredSkills(
+        dist, [-1, -1], [1, 1], target_outcome_entropy=entropy_of_std([0.05, 0.2]), **kw
+    )
+    for _ in range(3):
+        ta, tb = a.ask(), b.ask()
+        np.testing.assert_array_equal(ta, tb)
+        ra = a.tell(ta, point_reward(ta), ta[:, :2]).to_dict()["target"]
+        rb = b.tell(tb, point_reward(tb), tb[:, :2]).to_dict()["target"]
+        assert ra["target_entropy"] == pytest.approx(rb["target_entropy"], abs=1e-12)
+        assert ra["beta"] == pytest.approx(rb["beta"], rel=1e-9)
+
+
+def test_a_fixed_beta_reports_no_target():
+    dist = em.Gaussian(np.zeros(2), 0.09 * np.eye(2))
+    es = em.EmpoweredSkills(dist, [-1, -1], [1, 1], beta=0.5, population_size=20,
+                            quadrature={"grid_points_per_dim": 16})
+    (r,) = run_plain(es, 1)
+    assert "target" not in r.to_dict()
+
+
+@pytest.mark.parametrize(
+    "kwargs, words",
+    [
+        (dict(target_outcome_std=[0.1]), "target_outcome_std"),
+        (dict(target_outcome_std=[0.1, -0.1]), "target_outcome_std[1]"),
+        (dict(target_outcome_std=[0.1, 0.1], target_outcome_entropy=-2.0), "give one of them"),
+        (dict(target_outcome_std=[5.0, 5.0]), "infeasible"),
+        (dict(target_outcome_entropy=float("nan")), "target_outcome_entropy"),
+    ],
+)
+def test_malformed_and_infeasible_targets_are_refused(kwargs, words):
+    dist = em.Gaussian(np.zeros(2), 0.09 * np.eye(2))
+    with pytest.raises(ValueError, match=words.replace("[", r"\[").replace("]", r"\]")):
+        em.EmpoweredSkills(dist, [-1, -1], [1, 1], **kwargs)
+
+
+def test_finite_outcomes_take_an_entropy_target_not_a_spread():
+    dist = em.Gaussian(np.zeros(2), 0.09 * np.eye(2))
+    with pytest.raises(ValueError, match="continuous outcomes"):
+        em.EmpoweredSkills(dist, categories=4, target_outcome_std=[0.1])
+    with pytest.raises(ValueError, match="infeasible"):
+        em.EmpoweredSkills(dist, categories=4, target_outcome_entropy=math.log(4) + 0.1)
+    es = em.EmpoweredSkills(dist, categories=4, target_outcome_entropy=1.0,
+                            population_size=40, seed=2)
+    for _ in range(4):
+        thetas = es.ask()
+        cats = (thetas[:, 0] > 0).astype(np.int64) + 2 * (thetas[:, 1] > 0)
+        r = es.tell(thetas, point_reward(thetas), cats)
+        assert r.kl <= 0.5 * (1 + 1e-9)
+        assert r.to_dict()["target"]["target_entropy"] == 1.0
+
+
+def test_contextual_target_keeps_the_kl_bound_and_reports_beta():
+    dist = em.Gaussian(np.zeros(2), 0.09 * np.eye(2))
+    ces = em.ContextualEmpoweredSkills(
+        dist, 1, [-2, -2], [2, 2], target_outcome_std=[0.1, 0.1], epsilon=0.5, seed=1,
+        quadrature={"grid_points_per_dim": 16},
+    )
+    h = entropy_of_std([0.1, 0.1])
+    for t in range(4):
+        c = ((np.arange(30) * 7 + t) % 11)[:, None] / 5.0 - 1.0
+        thetas = ces.ask(c)
+        rewards = -((thetas - np.hstack([c, -c])) ** 2).sum(axis=1)
+        r = ces.tell(thetas, c, rewards, thetas)
+        assert r.kl <= 0.5 * (1 + 1e-9)
+        d = r.to_dict()["target"]
+        assert d["target_entropy"] == pytest.approx(h, abs=1e-12)
+        assert d["beta"] >= 0 and math.isfinite(d["achieved_entropy"])
+    with pytest.raises(ValueError, match="infeasible"):
+        em.ContextualEmpoweredSkills(dist, 1, [-2, -2], [2, 2], target_outcome_std=[9.0, 9.0])
