@@ -27,6 +27,7 @@ fn reproduce_reaching_writes_the_table_and_figures() {
     let labels: Vec<String> = ["REPS".to_string()]
         .into_iter()
         .chain(reaching::BETAS.iter().map(|b| format!("β={b}")))
+        .chain(reaching::TARGET_STDS.iter().map(|s| format!("σ*={s}")))
         .chain(["MORE".to_string(), "CMA-ES".to_string()])
         .collect();
     for label in &labels {
@@ -43,6 +44,8 @@ fn reproduce_reaching_writes_the_table_and_figures() {
         ids,
         [
             "reaching.converged",
+            "reaching.target.sigma_0.02",
+            "reaching.target.sigma_0.05",
             "reaching.entropy-rises",
             "reaching.entropy-above-baselines",
             "reaching.reward-kept",
@@ -63,8 +66,30 @@ fn reproduce_reaching_writes_the_table_and_figures() {
             .as_array()
             .unwrap()
             .len(),
-        6
+        8
     );
+    // The target rows: their table beside the β rows, and β in every update's record.
+    assert!(
+        report
+            .table
+            .contains("## Diversity targets beside the β rows"),
+        "{}",
+        report.table
+    );
+    let log = std::fs::read_to_string(out.join("trials/sigma_0.02/trial-0.jsonl")).unwrap();
+    let updates: Vec<serde_json::Value> = log
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .filter(|r: &serde_json::Value| r["solver_status"].is_string())
+        .collect();
+    assert_eq!(updates.len(), 3);
+    for r in &updates {
+        assert!(r["target"]["beta"].as_f64().unwrap() >= 0.0, "{r}");
+        assert!(
+            r["target"]["target_entropy"].as_f64().unwrap() < -4.9,
+            "{r}"
+        );
+    }
     // The middle joint's area and the solver statuses are reported beside the table.
     assert!(report.table.contains("hull area [mm²]"), "{}", report.table);
     assert!(
@@ -77,6 +102,7 @@ fn reproduce_reaching_writes_the_table_and_figures() {
         "fig5_1_learning_curves",
         "fig5_2_arm_postures",
         "fig5_3_joint_scatter",
+        "fig_targets",
     ] {
         for ext in ["png", "svg"] {
             let f = out.join(format!("{stem}.{ext}"));
@@ -96,7 +122,7 @@ fn reproduce_reaching_writes_the_table_and_figures() {
         ..opts(out)
     })
     .unwrap();
-    assert_eq!(resumed.resumed, 6);
+    assert_eq!(resumed.resumed, 8);
     assert_eq!(resumed.table, report.table);
 }
 

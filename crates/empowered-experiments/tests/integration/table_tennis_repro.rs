@@ -34,8 +34,9 @@ fn tiny_reproduction_writes_tables_and_figures() {
     let opts = options(out.clone(), false);
     let landing = tiny(&opts, Experiment::LandingPoint);
     let speed = tiny(&opts, Experiment::ImpactSpeed);
-    // REPS, three β, MORE, CMA-ES.
-    assert_eq!(landing.settings.len(), 6);
+    // REPS, three β, three target spreads, MORE, CMA-ES; no targets in experiment 2.
+    assert_eq!(landing.settings.len(), 9);
+    assert_eq!(speed.settings.len(), 6);
     assert_eq!(landing.iterations, 3);
     let report = reproduce_with(&landing, &speed, &opts).unwrap();
 
@@ -53,6 +54,8 @@ fn tiny_reproduction_writes_tables_and_figures() {
         "MORE ε = 0.05",
         "launch velocity carries Gaussian noise",
         "REPS: solver converged",
+        "## Diversity targets beside the β rows",
+        "| σ*=0.06 |",
     ] {
         assert!(table.contains(needle), "table lacks {needle:?}:\n{table}");
     }
@@ -66,6 +69,9 @@ fn tiny_reproduction_writes_tables_and_figures() {
         [
             "table-tennis.exp1.converged",
             "table-tennis.exp2.converged",
+            "table-tennis.exp1.target.sigma_0.03",
+            "table-tennis.exp1.target.sigma_0.06",
+            "table-tennis.exp1.target.sigma_0.1",
             "table-tennis.exp1.entropy-rises",
             "table-tennis.exp1.entropy-far-above-reps",
             "table-tennis.exp1.reward-within-margin",
@@ -97,6 +103,7 @@ fn tiny_reproduction_writes_tables_and_figures() {
         "fig5_9_speed_landing_points",
         "fig5_9b_speed_landing_points_zoom",
         "fig5_8b_speed_learning_curves",
+        "fig_targets",
     ] {
         assert!(out.join(format!("{stem}.png")).exists(), "{stem}.png");
         assert!(out.join(format!("{stem}.svg")).exists(), "{stem}.svg");
@@ -111,7 +118,7 @@ fn tiny_reproduction_writes_tables_and_figures() {
     let again = reproduce_with(&landing, &speed, &opts);
     assert!(matches!(again, Err(ExperimentError::Io(_))), "{again:?}");
     let resumed = reproduce_with(&landing, &speed, &options(out, true)).unwrap();
-    assert_eq!(resumed.resumed, 12);
+    assert_eq!(resumed.resumed, 15);
     assert_eq!(resumed.table, report.table);
 }
 
