@@ -224,10 +224,11 @@ pub fn target_claims<Tr>(results: &ExperimentResults<Tr>, prefix: &str) -> Vec<C
         .collect()
 }
 
-/// The figure of the target settings over the iterations: the β each update used
-/// (symmetric log, so that β = 0, an inactive target, shows) and, per setting, the
-/// entropy aimed at (grey) beside the batch's outcome entropy; mean ± std over trials.
-/// `None` without target settings.
+/// The figure of the target settings over the iterations: the β each update used, the
+/// median over trials (symmetric log, so that β = 0, an inactive target, shows; a mean
+/// would follow single trials' spikes of 10⁴–10⁵), and per setting the entropy aimed at
+/// (grey) beside the batch's outcome entropy, mean ± std over trials. `None` without
+/// target settings.
 pub fn target_figure<Tr>(
     results: &ExperimentResults<Tr>,
     title: &str,
@@ -260,12 +261,17 @@ pub fn target_figure<Tr>(
             move |x: &IterationRecord| x.target.as_ref().map_or(f64::NAN, g)
         };
         let colour = palette(k);
-        let (m, s) = col(&of(|t| t.beta));
-        beta.push(
-            CurveSeries::new(label.clone(), m)
-                .with_std(s)
-                .with_color(colour),
-        );
+        let medians = (0..updates)
+            .map(|i| {
+                median(
+                    trials
+                        .iter()
+                        .filter_map(|t| t.records[i].target.as_ref().map(|x| x.beta))
+                        .collect(),
+                )
+            })
+            .collect();
+        beta.push(CurveSeries::new(label.clone(), medians).with_color(colour));
         let (m, s) = col(&|x| x.outcome_entropy);
         entropy.push(
             CurveSeries::new(format!("{label}: batch"), m)
@@ -288,7 +294,7 @@ pub fn target_figure<Tr>(
     };
     let fig = LearningCurves::new(vec![
         CurvePanel::new(
-            "β used by each update",
+            "β used by each update (median over trials)",
             "β (reward units, symmetric log)",
             beta,
         )

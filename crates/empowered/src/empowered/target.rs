@@ -288,6 +288,9 @@ pub(crate) struct Evaluation<S> {
     pub solution: S,
 }
 
+/// A point of the bracket: x = ln β', f = H − h*, and its evaluation.
+type Bracketed<S> = (f64, f64, Evaluation<S>);
+
 /// The safeguarded root search for β' ≥ 0 with H(β') = h*, on the fixed-β solve `eval`.
 ///
 /// `reps` is the β = 0 evaluation. The search works in x = ln β': from the warm start it
@@ -340,10 +343,7 @@ pub(crate) fn search<S>(
         return Ok((first, evaluations, true));
     }
     // The bracket: (x, f) below the target and above it.
-    let (mut below, mut above): (
-        Option<(f64, f64, Evaluation<S>)>,
-        Option<(f64, f64, Evaluation<S>)>,
-    );
+    let (mut below, mut above): (Option<Bracketed<S>>, Option<Bracketed<S>>);
     let f0 = first.entropy - target;
     if f0 < 0.0 {
         below = Some((start, f0, first));
@@ -579,8 +579,10 @@ mod tests {
         assert!(resolve_target(Some(f64::NAN), None).is_err());
         assert!(format!("{}", entropy_of_std(&[0.1, 0.0]).unwrap_err())
             .contains("target_outcome_std[1]"));
-        let mut t = TargetSearch::default();
-        t.max_beta_standardised = 1e-9;
+        let t = TargetSearch {
+            max_beta_standardised: 1e-9,
+            ..TargetSearch::default()
+        };
         assert!(t.validate().is_err());
     }
 }

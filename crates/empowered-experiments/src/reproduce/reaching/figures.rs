@@ -34,7 +34,7 @@ pub(super) fn figures(
     )?];
     written.extend(crate::reproduce::targets::target_figure(
         results,
-        "Diversity targets on reaching: β and the middle-joint entropy, mean ± std over trials",
+        "Diversity targets on reaching: β and the middle-joint entropy over the iterations",
         &out.join("fig_targets"),
     )?);
     // Figures 5.2 and 5.3 show, per setting, the trial whose final outcome entropy is

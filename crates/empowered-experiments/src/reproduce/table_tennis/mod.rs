@@ -226,7 +226,7 @@ pub fn reproduction(
             written.extend(figures::landing_figures(&r[0], task.config(), out)?);
             written.extend(crate::reproduce::targets::target_figure(
                 &r[0],
-                "Diversity targets on table tennis: β and the landing-point entropy, mean ± std over trials",
+                "Diversity targets on table tennis: β and the landing-point entropy over the iterations",
                 &out.join("fig_targets"),
             )?);
             written.extend(figures::speed_figures(&r[1], task.config(), out)?);
