@@ -100,10 +100,12 @@ mod tests {
 
     #[test]
     fn the_context_explains_the_mean_away() {
-        // o = c exactly: no spread is left given the context.
+        // o = c exactly: no spread is left given the context but rounding (residuals of
+        // 1e-16, an entropy near ½·ln(2πe·1e-32) = −35.4), while the outcomes' own
+        // spread is 0.29 (0.18 nats).
         let contexts: Vec<Vec<f64>> = (0..20).map(|i| vec![i as f64 / 20.0]).collect();
         let outcomes = contexts.clone();
         let h = conditional_outcome_entropy(&outcomes, &contexts, &[0.05; 20]);
-        assert!(h < -100.0 && h.is_finite(), "{h}");
+        assert!(h < -30.0 && h.is_finite(), "{h}");
     }
 }
