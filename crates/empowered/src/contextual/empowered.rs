@@ -361,14 +361,15 @@ impl ContextualEmpoweredConfig {
     }
 }
 
-/// The fixed-β solve of one update: contextual REPS's dual at β' = 0, otherwise the
-/// contextual Empowered Skills dual from REPS's η, continued on the same grid when it ran
-/// out of iterations and re-solved on a refined grid when it still did not converge.
-/// Returns the solution and whether it came from the refined grid.
+/// The fixed-β solve of one update: the contextual Empowered Skills dual from REPS's η,
+/// continued on the same grid when it ran out of iterations and re-solved on a refined
+/// grid when it still did not converge; the target search's β' = 0 candidate is
+/// contextual REPS's dual (`outcome` false). Returns the solution and whether it came
+/// from the refined grid.
 #[allow(clippy::too_many_arguments)]
 fn solve_at_beta(
     term: OutcomeTerm<'_>,
-    beta_s: f64,
+    (beta_s, outcome): (f64, bool),
     (r, psi, eta0): (&[f64], &DMatrix<f64>, f64),
     quad: &Quadrature,
     outcomes: &[Vec<f64>],
@@ -379,12 +380,12 @@ fn solve_at_beta(
     let dual = ContextualDual {
         r,
         psi,
-        outcome: (beta_s > 0.0).then_some(term),
+        outcome: outcome.then_some(term),
         beta: beta_s,
         epsilon: config.epsilon,
     };
     let mut sol = dual.solve(eta0, opts);
-    if beta_s == 0.0 {
+    if !outcome {
         return (sol, false);
     }
     // On table tennis most solves that run out of iterations are still descending (η
@@ -562,10 +563,12 @@ fn update(
         kappa: &kappa,
         hessian_nodes: hessian_nodes.as_deref(),
     };
+    // Without a target the dual keeps its outcome term at every β, as it always has; the
+    // search's β = 0 candidate is exactly contextual REPS.
     let solve = |beta_s: f64| {
         solve_at_beta(
             term,
-            beta_s,
+            (beta_s, target.is_none() || beta_s > 0.0),
             (&r, &psi, eta0),
             &quad,
             &outcomes,
