@@ -2,7 +2,7 @@
 //! be, and β becomes the Lagrange multiplier of the constraint H(O) ≥ h* (derivation in
 //! `docs/diversity-target.md`).
 //!
-//! Each update maximises E_w[R] subject to KL(w ‖ uniform) ≤ ε and H_w(O) ≥ h*, where
+//! Each update maximises E_w\[R\] subject to KL(w ‖ uniform) ≤ ε and H_w(O) ≥ h*, where
 //! H_w(O) is the entropy of the *reweighted* batch's outcomes: the entropy of the Gaussian
 //! fitted to them with the weights w (continuous outcomes; the measure the experiment
 //! tables report as the outcome entropy, and the one a per-dimension spread σ converts
