@@ -131,6 +131,8 @@ const KEYS: [(&str, &[&str]); 6] = [
         &[
             "epsilon",
             "beta",
+            "target_outcome_entropy",
+            "target_outcome_std",
             "features",
             "quadrature",
             "matching",
@@ -143,7 +145,14 @@ const KEYS: [(&str, &[&str]); 6] = [
     ("contextual-reps", &["epsilon"]),
     (
         "contextual-empowered",
-        &["epsilon", "beta", "quadrature", "nu_bound"],
+        &[
+            "epsilon",
+            "beta",
+            "target_outcome_entropy",
+            "target_outcome_std",
+            "quadrature",
+            "nu_bound",
+        ],
     ),
 ];
 
@@ -212,7 +221,11 @@ impl SettingSpec {
 
     /// A file-system-safe version of the label.
     pub fn slug(&self) -> String {
-        let l = self.label().replace('β', "beta");
+        let l = self
+            .label()
+            .replace('β', "beta")
+            .replace("σ*", "sigma")
+            .replace("H*", "h");
         l.chars()
             .map(|c| {
                 if c.is_ascii_alphanumeric() || c == '.' || c == '-' {

@@ -40,6 +40,7 @@ mod fit;
 mod policy;
 pub mod reps;
 mod state;
+pub mod target;
 
 use crate::algorithm::UpdateReport;
 use crate::error::Error;
