@@ -69,15 +69,17 @@ pub fn thesis_table() -> ThesisTable {
 pub fn reaching_config(opts: &ReproduceOptions) -> ExperimentConfig {
     let mut settings = vec![SettingSpec::new(AlgorithmSpec::Reps(RepsSpec::default()))];
     settings.extend(BETAS.iter().map(|b| SettingSpec::empowered(*b)));
+    if !opts.skip_baselines {
+        settings.push(baselines::more());
+        settings.push(baselines::cmaes(CMAES_SIGMA0));
+    }
+    // The target rows come last: a setting's streams derive from its index, so the
+    // thesis's rows keep the numbers they had before the targets existed.
     settings.extend(
         TARGET_STDS
             .iter()
             .map(|s| targets::target_setting(*s, 2, None)),
     );
-    if !opts.skip_baselines {
-        settings.push(baselines::more());
-        settings.push(baselines::cmaes(CMAES_SIGMA0));
-    }
     ExperimentConfig {
         name: "reaching".into(),
         seed: opts.seed,

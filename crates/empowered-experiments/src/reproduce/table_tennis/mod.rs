@@ -134,16 +134,18 @@ pub fn experiment_config(opts: &ReproduceOptions, experiment: Experiment) -> Exp
             ..EmpoweredSpec::new(*b)
         }))
     }));
+    if !opts.skip_baselines {
+        settings.push(baselines::more());
+        settings.push(baselines::cmaes(CMAES_SIGMA0));
+    }
+    // The target rows come last: a setting's streams derive from its index, so the
+    // thesis's rows keep the numbers they had before the targets existed.
     if experiment == Experiment::LandingPoint {
         settings.extend(
             TARGET_STDS
                 .iter()
                 .map(|s| crate::reproduce::targets::target_setting(*s, 2, quadrature)),
         );
-    }
-    if !opts.skip_baselines {
-        settings.push(baselines::more());
-        settings.push(baselines::cmaes(CMAES_SIGMA0));
     }
     let mut options = toml::Table::new();
     if experiment == Experiment::ImpactSpeed {
