@@ -32,6 +32,7 @@ pub mod empowered;
 pub mod error;
 pub mod gaussian;
 pub mod metrics;
+pub mod mixture;
 pub mod more;
 pub mod outcome;
 pub mod reps;
@@ -49,6 +50,7 @@ pub use empowered::{
 };
 pub use error::Error;
 pub use gaussian::{CovarianceFloor, FitReport, Gaussian, GaussianRepr};
+pub use mixture::{GaussianMixture, MixtureConfig, MixtureEmpoweredSkills};
 pub use more::{More, MoreConfig, MoreDual, QuadraticModel, SurrogateFit};
 pub use nalgebra;
 pub use outcome::{BoxRegion, OutcomeSpace, QuadratureConfig, RbfFeatures};

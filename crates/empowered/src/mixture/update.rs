@@ -1,0 +1,289 @@
+//! One mixture Empowered Skills update: the Empowered Skills dual over the joint samples
+//! (component, θ), then the weighted fit of every component and of the weights, then
+//! the add/delete rules (`docs/mixture.md`).
+
+use serde::{Deserialize, Serialize};
+
+use super::distribution::GaussianMixture;
+use super::MixtureConfig;
+use crate::algorithm::{Batch, UpdateReport};
+use crate::empowered::empowered_update_with_reference;
+use crate::error::Error;
+use crate::gaussian::Gaussian;
+use crate::outcome::OutcomeSpace;
+
+/// What a mixture update did, beside the dual's [`UpdateReport`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MixtureReport {
+    /// The dual over the joint samples: η, μ, the enforced sample KL
+    /// ([`UpdateReport::kl`] ≤ ε), the solver status, the normalised sample weights.
+    /// `entropy_before`/`entropy_after` are the joint entropies
+    /// ([`GaussianMixture::joint_entropy`]), `gaussian_kl` is [`Self::joint_kl`].
+    pub update: UpdateReport,
+    /// The sample KL split by the chain rule: KL(P ‖ n/N) of the components' sample
+    /// masses, the part that moves the weights.
+    pub sample_weight_kl: f64,
+    /// Per component, the KL of its reweighted samples from uniform;
+    /// `sample_weight_kl + Σ_k P_k · sample_component_kl[k]` equals `update.kl` (checked
+    /// to 1e-9 after every update).
+    pub sample_component_kl: Vec<f64>,
+    /// The samples each component drew.
+    pub component_samples: Vec<usize>,
+    /// KL(w' ‖ w) of the fitted weights (before any add or delete).
+    pub weight_kl: f64,
+    /// KL(N'_k ‖ N_k) of every fitted component (before any add or delete).
+    pub component_kl: Vec<f64>,
+    /// The joint KL KL(w' ‖ w) + Σ_k w'_k KL(N'_k ‖ N_k), an upper bound on the
+    /// mixture's KL(π' ‖ π) (before any add or delete).
+    pub joint_kl: f64,
+    /// Components deleted after the fit (indices into the fitted mixture).
+    pub deleted: Vec<Deletion>,
+    /// A component added after the deletions.
+    pub added: Option<Addition>,
+    /// The components before the update.
+    pub components_before: usize,
+    /// The components after it.
+    pub components_after: usize,
+    /// The weights after it.
+    pub weights_after: Vec<f64>,
+}
+
+/// A deleted component.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Deletion {
+    /// Its index in the fitted mixture.
+    pub component: usize,
+    /// Its weight.
+    pub weight: f64,
+    /// −ln(1 − w) ≥ KL of the deletion.
+    pub kl_bound: f64,
+}
+
+/// An added component.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Addition {
+    /// The batch sample it is centred on.
+    pub sample: usize,
+    /// ln(N p_i) + ln q(θ_i) − ln π'(θ_i) at that sample, in nats.
+    pub score: f64,
+    /// The component whose covariance it took.
+    pub parent: usize,
+    /// Its weight δ.
+    pub weight: f64,
+    /// δ·min_k [KL(g ‖ N_k) − ln w_k] ≥ KL of the add step (≤ `add_kl`).
+    pub kl_bound: f64,
+}
+
+/// The result of [`mixture_update`].
+#[derive(Debug, Clone)]
+pub struct MixtureUpdate {
+    /// The new mixture.
+    pub mixture: GaussianMixture,
+    /// What the update did.
+    pub report: MixtureReport,
+}
+
+/// Relative tolerance of the chain-rule check of the sample KL.
+const SPLIT_TOLERANCE: f64 = 1e-9;
+
+/// One mixture Empowered Skills update of `mix` from a batch whose sample i was drawn
+/// from component `labels[i]` (the offline entry point).
+///
+/// `reference` is the covariance floor's reference Σ₀ (the initial distribution);
+/// `last_add` the iteration of the last add, for the add interval.
+///
+/// ```
+/// use empowered::mixture::{mixture_update, GaussianMixture, MixtureConfig};
+/// use empowered::outcome::{BoxRegion, OutcomeSpace};
+/// use empowered::{Batch, Gaussian};
+/// let g = Gaussian::isotropic(vec![0.0, 0.0], 0.25).unwrap();
+/// let mix = GaussianMixture::single(g.clone());
+/// let (thetas, labels) = mix.sample_stratified(50, 1, 0);
+/// let rewards: Vec<f64> = thetas.iter().map(|t| -(t[0] * t[0] + t[1] * t[1])).collect();
+/// let space = OutcomeSpace::Continuous(BoxRegion::new(vec![-1.0; 2], vec![1.0; 2]).unwrap());
+/// let up = mixture_update(&mix, &g, &Batch::with_outcomes(&thetas, &rewards, &thetas),
+///     &labels, &MixtureConfig::default(), &space, 0, None).unwrap();
+/// assert!(up.report.update.kl <= 0.5 * (1.0 + 1e-9));
+/// ```
+#[allow(clippy::too_many_arguments)]
+pub fn mixture_update(
+    mix: &GaussianMixture,
+    reference: &Gaussian,
+    batch: &Batch<'_>,
+    labels: &[usize],
+    config: &MixtureConfig,
+    space: &OutcomeSpace,
+    iteration: usize,
+    last_add: Option<usize>,
+) -> Result<MixtureUpdate, Error> {
+    config.validate(mix.dim())?;
+    let n = batch.thetas.len();
+    crate::error::check_len("labels", n, labels.len())?;
+    let k_old = mix.len();
+    if let Some(i) = labels.iter().position(|&k| k >= k_old) {
+        return Err(Error::InvalidInput(format!(
+            "label {i} is {}, but the mixture has {k_old} components",
+            labels[i]
+        )));
+    }
+    // The dual over the joint samples is the Empowered Skills dual: (component, θ) does
+    // not enter it, only the rewards and outcomes do. Its single-Gaussian fit is not used.
+    let es = empowered_update_with_reference(
+        &mix.components()[0],
+        reference,
+        batch,
+        &config.empowered,
+        space,
+        iteration,
+    )?;
+    let mut update = es.report;
+    let p = update.weights.clone();
+    let mut members: Vec<Vec<usize>> = vec![Vec::new(); k_old];
+    for (i, &k) in labels.iter().enumerate() {
+        members[k].push(i);
+    }
+    let counts: Vec<usize> = members.iter().map(Vec::len).collect();
+    let mass: Vec<f64> = members
+        .iter()
+        .map(|m| m.iter().map(|&i| p[i]).sum())
+        .collect();
+    // The chain rule of the sample KL: KL(p ‖ u) = KL(P ‖ n/N) + Σ_k P_k KL(p|k ‖ u_k).
+    let q: Vec<f64> = counts.iter().map(|&c| c as f64 / n as f64).collect();
+    let sample_weight_kl: f64 = (0..k_old)
+        .filter(|&k| mass[k] > 0.0)
+        .map(|k| mass[k] * (mass[k] / q[k]).ln())
+        .sum();
+    let sample_component_kl: Vec<f64> = (0..k_old)
+        .map(|k| {
+            if mass[k] <= 0.0 {
+                return 0.0;
+            }
+            members[k]
+                .iter()
+                .filter(|&&i| p[i] > 0.0)
+                .map(|&i| {
+                    let c = p[i] / mass[k];
+                    c * (c * counts[k] as f64).ln()
+                })
+                .sum()
+        })
+        .collect();
+    let split = sample_weight_kl
+        + (0..k_old)
+            .map(|k| mass[k] * sample_component_kl[k])
+            .sum::<f64>();
+    if (split - update.kl).abs() > SPLIT_TOLERANCE * update.kl.max(1.0) {
+        return Err(Error::Numerical(format!(
+            "the chain-rule split of the sample KL ({split}) differs from the dual's KL ({})",
+            update.kl
+        )));
+    }
+    // The fit: each component from its own reweighted samples, the weights from the
+    // components' sample masses relative to their sampling shares.
+    let (mut floored, mut directions) = (false, 0);
+    let mut fitted = Vec::with_capacity(k_old);
+    let mut raw_weights = Vec::with_capacity(k_old);
+    for k in 0..k_old {
+        let old = &mix.components()[k];
+        if counts[k] == 0 {
+            // No samples, no information: the component and its weight stay.
+            fitted.push(old.clone());
+            raw_weights.push(mix.weights()[k]);
+            continue;
+        }
+        raw_weights.push(mix.weights()[k] * mass[k] / q[k]);
+        if mass[k] <= 0.0 {
+            fitted.push(old.clone());
+            continue;
+        }
+        let thetas: Vec<Vec<f64>> = members[k]
+            .iter()
+            .map(|&i| batch.thetas[i].clone())
+            .collect();
+        let w: Vec<f64> = members[k].iter().map(|&i| p[i]).collect();
+        let (g, fit) = Gaussian::weighted_fit_with_reference(
+            &thetas,
+            &w,
+            &config.empowered.covariance_floor,
+            old,
+            reference,
+        )?;
+        floored |= fit.floor_applied;
+        directions += fit.floored_directions;
+        fitted.push(g);
+    }
+    let total: f64 = raw_weights.iter().sum();
+    if !(total.is_finite() && total > 0.0) {
+        return Err(Error::Numerical(
+            "the fitted mixture weights do not have a positive sum".into(),
+        ));
+    }
+    let new_w: Vec<f64> = raw_weights.iter().map(|w| w / total).collect();
+    let component_kl: Vec<f64> = fitted
+        .iter()
+        .zip(mix.components())
+        .map(|(a, b)| a.kl(b))
+        .collect();
+    let weight_kl: f64 = new_w
+        .iter()
+        .zip(mix.weights())
+        .filter(|(a, _)| **a > 0.0)
+        .map(|(a, b)| a * (a / b).ln())
+        .sum::<f64>()
+        .max(0.0);
+    let joint_kl = weight_kl
+        + new_w
+            .iter()
+            .zip(&component_kl)
+            .map(|(w, k)| w * k)
+            .sum::<f64>();
+    update.covariance_floor_applied = floored;
+    update.covariance_floor_directions = directions;
+    update.entropy_before = mix.joint_entropy();
+    update.gaussian_kl = joint_kl;
+    update.algorithm = "mixture-empowered".into();
+    update.effective_sample_size = Some(1.0 / p.iter().map(|v| v * v).sum::<f64>());
+    // Components with weight exactly 0 cannot be sampled again: they always go.
+    let (mut mixture, deleted) =
+        super::adapt::delete(new_w, fitted, &config.adaptation, &mut update.notes)?;
+    let added = if config.adaptation.enabled
+        && mixture.len() < config.adaptation.max_components
+        && last_add.is_none_or(|t| iteration >= t + config.adaptation.add_interval)
+    {
+        let (m, a) = super::adapt::add(mix, &mixture, batch.thetas, &p, &config.adaptation)?;
+        mixture = m;
+        a
+    } else {
+        None
+    };
+    if let Some(a) = &added {
+        update.notes.push(format!(
+            "a component was added at sample {} (score {:.2} nats) with weight {:.3}; KL of the add ≤ {:.3}",
+            a.sample, a.score, a.weight, a.kl_bound
+        ));
+    }
+    update.entropy_after = mixture.joint_entropy();
+    let report = MixtureReport {
+        update,
+        sample_weight_kl,
+        sample_component_kl,
+        component_samples: counts,
+        weight_kl,
+        component_kl,
+        joint_kl,
+        deleted,
+        added,
+        components_before: k_old,
+        components_after: mixture.len(),
+        weights_after: mixture.weights().to_vec(),
+    };
+    Ok(MixtureUpdate { mixture, report })
+}
+
+/// Labels for θ not drawn by `ask`: each θ's most responsible component.
+pub(crate) fn label_by_responsibility(
+    mix: &GaussianMixture,
+    thetas: &[Vec<f64>],
+) -> Result<Vec<usize>, Error> {
+    thetas.iter().map(|t| mix.most_responsible(t)).collect()
+}
