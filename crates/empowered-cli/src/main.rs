@@ -192,6 +192,9 @@ enum Which {
     /// Contextual REPS vs contextual Empowered Skills on contextual reaching and table
     /// tennis (docs/contextual.md); `--no-baselines` does not apply (there are none).
     Contextual(ReproduceArgs),
+    /// REPS, Empowered Skills and mixture Empowered Skills on the four-goal arm
+    /// (docs/reproductions/mixture.md); `--no-baselines` does not apply.
+    Mixture(ReproduceArgs),
 }
 
 #[derive(Args)]
@@ -429,6 +432,12 @@ fn run() -> Result<()> {
                 let opts = args.options("results/contextual")?;
                 let start = std::time::Instant::now();
                 let report = reproduce::contextual::reproduce(&opts)?;
+                print_report(&report, start);
+            }
+            Which::Mixture(args) => {
+                let opts = args.options("results/mixture")?;
+                let start = std::time::Instant::now();
+                let report = reproduce::mixture::reproduce(&opts)?;
                 print_report(&report, start);
             }
         },

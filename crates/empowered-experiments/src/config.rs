@@ -225,12 +225,14 @@ impl SettingSpec {
     }
 }
 
-/// The task names this build knows: two plain tasks, then two contextual ones.
-pub const TASKS: [&str; 4] = [
+/// The task names this build knows: two plain tasks, then two contextual ones, then
+/// the four-goal arm of the mixture reproduction.
+pub const TASKS: [&str; 5] = [
     "reaching",
     "table-tennis",
     "contextual-reaching",
     "contextual-table-tennis",
+    "four-goal-arm",
 ];
 
 /// Whether a task name (one of [`TASKS`]) is a contextual task.

@@ -152,7 +152,7 @@ pub struct ExperimentResults<Tr> {
     pub resumed: usize,
 }
 
-fn summarize<Tr>(label: &str, trials: &[TrialResult<Tr>]) -> SettingSummary {
+pub(crate) fn summarize<Tr>(label: &str, trials: &[TrialResult<Tr>]) -> SettingSummary {
     let last = |f: fn(&IterationRecord) -> f64| -> Stat {
         Stat::of(
             &trials

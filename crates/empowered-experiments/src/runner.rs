@@ -190,6 +190,11 @@ pub fn build_algorithm<T: Task>(
             "{}: a contextual algorithm on a plain task",
             setting.label()
         ))),
+        Algorithm::Mixture(_) => Err(ExperimentError::Config(format!(
+            "{}: mixture Empowered Skills runs in `empowered reproduce mixture` (its search \
+             distribution is not one Gaussian)",
+            setting.label()
+        ))),
     }
 }
 

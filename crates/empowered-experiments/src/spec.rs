@@ -11,6 +11,7 @@ use empowered::contextual::{
     ContextualEmpoweredConfig, ContextualEmpoweredSkills, ContextualReps, ContextualRepsConfig,
     ContextualSearchAlgorithm, LinearGaussianPolicy,
 };
+use empowered::mixture::{Adaptation, MixtureConfig, MixtureEmpoweredSkills};
 use empowered::{
     Batch, BoxRegion, Budget, CmaEs, CmaEsConfig, CovarianceFloor, EmpoweredConfig,
     EmpoweredSkills, Error as AlgError, FeatureConfig, Gaussian, Matching, More, MoreConfig,
@@ -45,6 +46,8 @@ pub enum AlgorithmSpec {
     ContextualReps(ContextualRepsSpec),
     /// Contextual Empowered Skills (a contextual task).
     ContextualEmpowered(ContextualEmpoweredSpec),
+    /// Mixture Empowered Skills (a plain task; run by `empowered reproduce mixture`).
+    MixtureEmpowered(MixtureSpec),
 }
 
 /// Options of REPS.
@@ -154,6 +157,26 @@ pub struct ContextualEmpoweredSpec {
     pub nu_bound: Option<f64>,
 }
 
+/// Options of mixture Empowered Skills (`empowered::mixture`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MixtureSpec {
+    /// KL bound ε; defaults to the experiment's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub epsilon: Option<f64>,
+    /// Outcome-entropy weight β (required).
+    pub beta: f64,
+    /// Components K₀ at the start (default 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub components: Option<usize>,
+    /// The add/delete rules (default `empowered::mixture::Adaptation::default()`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub adaptation: Option<Adaptation>,
+    /// Quadrature of the outcome integral.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub quadrature: Option<QuadratureConfig>,
+}
+
 /// What a setting takes from its experiment.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Defaults {
@@ -176,6 +199,7 @@ pub enum AlgorithmConfig {
     Cmaes(CmaEsConfig),
     ContextualReps(ContextualRepsConfig),
     ContextualEmpowered(ContextualEmpoweredConfig),
+    MixtureEmpowered(MixtureConfig),
 }
 
 impl AlgorithmConfig {
@@ -188,6 +212,7 @@ impl AlgorithmConfig {
             AlgorithmConfig::Cmaes(c) => c.validate(),
             AlgorithmConfig::ContextualReps(c) => c.validate(),
             AlgorithmConfig::ContextualEmpowered(c) => c.validate(),
+            AlgorithmConfig::MixtureEmpowered(c) => c.validate(),
         }
     }
 }
@@ -220,6 +245,8 @@ pub enum Algorithm {
     Episodic(Box<dyn SearchAlgorithm>),
     /// For a contextual task.
     Contextual(Box<dyn ContextualSearchAlgorithm>),
+    /// Mixture Empowered Skills, for a plain task.
+    Mixture(Box<MixtureEmpoweredSkills>),
 }
 
 impl std::fmt::Debug for Algorithm {
@@ -227,6 +254,7 @@ impl std::fmt::Debug for Algorithm {
         match self {
             Algorithm::Episodic(a) => write!(f, "Episodic({})", a.name()),
             Algorithm::Contextual(_) => write!(f, "Contextual"),
+            Algorithm::Mixture(_) => write!(f, "Mixture"),
         }
     }
 }
@@ -249,6 +277,7 @@ impl AlgorithmSpec {
             AlgorithmSpec::Cmaes(_) => "cmaes",
             AlgorithmSpec::ContextualReps(_) => "contextual-reps",
             AlgorithmSpec::ContextualEmpowered(_) => "contextual-empowered",
+            AlgorithmSpec::MixtureEmpowered(_) => "mixture-empowered",
         }
     }
 
@@ -261,6 +290,9 @@ impl AlgorithmSpec {
             AlgorithmSpec::Cmaes(_) => "CMA-ES".into(),
             AlgorithmSpec::ContextualReps(_) => "cREPS".into(),
             AlgorithmSpec::ContextualEmpowered(s) => format!("cES β={}", s.beta),
+            AlgorithmSpec::MixtureEmpowered(s) => {
+                format!("mES K₀={} β={}", s.components.unwrap_or(1), s.beta)
+            }
         }
     }
 
@@ -269,6 +301,7 @@ impl AlgorithmSpec {
         match self {
             AlgorithmSpec::Empowered(s) => Some(s.beta),
             AlgorithmSpec::ContextualEmpowered(s) => Some(s.beta),
+            AlgorithmSpec::MixtureEmpowered(s) => Some(s.beta),
             _ => None,
         }
     }
@@ -336,6 +369,22 @@ impl AlgorithmSpec {
                     ..base
                 })
             }
+            AlgorithmSpec::MixtureEmpowered(s) => {
+                let base = MixtureConfig::default();
+                AlgorithmConfig::MixtureEmpowered(MixtureConfig {
+                    empowered: EmpoweredConfig {
+                        epsilon: eps(s.epsilon),
+                        beta: s.beta,
+                        population_size: d.samples,
+                        seed,
+                        quadrature: s.quadrature.unwrap_or_default(),
+                        budget: d.budget,
+                        ..base.empowered
+                    },
+                    components: s.components.unwrap_or(base.components),
+                    adaptation: s.adaptation.unwrap_or(base.adaptation),
+                })
+            }
         }
     }
 
@@ -387,6 +436,13 @@ impl AlgorithmSpec {
             }
             (AlgorithmConfig::ContextualEmpowered(c), Start::Contextual { policy, region }) => {
                 Algorithm::Contextual(Box::new(ContextualEmpoweredSkills::new(policy, region, c)?))
+            }
+            (AlgorithmConfig::MixtureEmpowered(c), Start::Episodic { mean, std, region }) => {
+                Algorithm::Mixture(Box::new(MixtureEmpoweredSkills::new(
+                    initial(mean, &std)?,
+                    OutcomeSpace::Continuous(region),
+                    c,
+                )?))
             }
             (_, Start::Episodic { .. }) => return mismatch("a contextual task"),
             (_, Start::Contextual { .. }) => return mismatch("a plain (not contextual) task"),

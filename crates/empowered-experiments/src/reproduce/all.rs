@@ -22,7 +22,8 @@ pub struct Part {
 }
 
 /// The parts of chapter 5, section 5.1 (reaching) and section 5.2 (table tennis, both
-/// experiments), with the thesis's settings, and the contextual experiment beyond it.
+/// experiments), with the thesis's settings, and the contextual and mixture experiments
+/// beyond it.
 pub fn chapter_parts() -> Vec<Part> {
     vec![
         Part {
@@ -39,6 +40,11 @@ pub fn chapter_parts() -> Vec<Part> {
             title: "Beyond the thesis: contextual Empowered Skills".into(),
             folder: "contextual".into(),
             run: Box::new(super::contextual::reproduce),
+        },
+        Part {
+            title: "Beyond the thesis: mixture Empowered Skills on the four-goal arm".into(),
+            folder: "mixture".into(),
+            run: Box::new(super::mixture::reproduce),
         },
     ]
 }

@@ -10,6 +10,7 @@ pub mod claims;
 pub mod contextual;
 pub mod driver;
 pub mod figures;
+pub mod mixture;
 pub mod reaching;
 pub mod report;
 pub mod table;

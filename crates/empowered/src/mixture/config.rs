@@ -16,7 +16,7 @@ use crate::error::Error;
 ///     r#"{"components": 2, "empowered": {"beta": 0.5}, "adaptation": {"max_components": 4}}"#,
 /// ).unwrap();
 /// assert_eq!((c.components, c.empowered.beta, c.adaptation.max_components), (2, 0.5, 4));
-/// c.validate(10).unwrap();
+/// c.validate().unwrap();
 /// ```
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -91,8 +91,8 @@ impl Adaptation {
 }
 
 impl MixtureConfig {
-    /// Checks every field's range; `dim` is the parameter dimension.
-    pub fn validate(&self, dim: usize) -> Result<(), Error> {
+    /// Checks every field's range.
+    pub fn validate(&self) -> Result<(), Error> {
         self.empowered.validate()?;
         let a = &self.adaptation;
         if self.components == 0 {
@@ -135,9 +135,6 @@ impl MixtureConfig {
                 a.add_weight,
                 "must lie in (delete_below, 1)",
             ));
-        }
-        if dim == 0 {
-            return Err(Error::InvalidInput("the parameter dimension is 0".into()));
         }
         Ok(())
     }

@@ -82,7 +82,7 @@ impl MixtureEmpoweredSkills {
         space: OutcomeSpace,
         config: MixtureConfig,
     ) -> Result<Self, Error> {
-        config.validate(initial.dim())?;
+        config.validate()?;
         // The Empowered Skills checks of the outcome space and the budget.
         crate::EmpoweredSkills::new(initial.clone(), space.clone(), config.empowered.clone())?;
         let k0 = config.components;
@@ -115,7 +115,7 @@ impl MixtureEmpoweredSkills {
         space: OutcomeSpace,
         config: MixtureConfig,
     ) -> Result<Self, Error> {
-        config.validate(mixture.dim())?;
+        config.validate()?;
         crate::error::check_len("reference dimension", mixture.dim(), reference.dim())?;
         crate::EmpoweredSkills::new(reference.clone(), space.clone(), config.empowered.clone())?;
         Ok(MixtureEmpoweredSkills {

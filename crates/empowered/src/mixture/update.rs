@@ -116,7 +116,7 @@ pub fn mixture_update(
     iteration: usize,
     last_add: Option<usize>,
 ) -> Result<MixtureUpdate, Error> {
-    config.validate(mix.dim())?;
+    config.validate()?;
     let n = batch.thetas.len();
     crate::error::check_len("labels", n, labels.len())?;
     let k_old = mix.len();

@@ -1,0 +1,273 @@
+//! Mixture Empowered Skills on the four-goal arm (`docs/reproductions/mixture.md`):
+//! REPS, Empowered Skills and mixture Empowered Skills (K₀ = 1 and 4, with adaptation),
+//! goals covered, k-NN outcome entropy, mean reward, live components.
+//!
+//! The settings were fixed before the first run, by a stated rule: the thesis's ε = 0.5;
+//! β = 1, one nat of outcome entropy worth the reward of one squared link length (the
+//! reward's scale); 100 samples per iteration (twice the thesis's 50, since the
+//! components share a batch); the mixture's add/delete rules at their defaults.
+
+use empowered::mixture::Adaptation;
+
+use crate::config::{ExperimentConfig, SettingSpec, TaskSpec};
+use crate::reproduce::claim::{markdown_list, Claim};
+use crate::reproduce::claims::{converged_claim_of, solver_notes};
+use crate::reproduce::driver::{self, Part, Reproduction};
+use crate::reproduce::{ReproduceOptions, ReproduceReport};
+use crate::spec::{AlgorithmSpec, EmpoweredSpec, MixtureSpec, RepsSpec};
+use crate::ExperimentError;
+
+mod figures;
+pub mod run;
+
+pub use run::{run_arm_experiment, ArmResults, ArmTrial, MixtureTrace};
+
+/// The outcome-entropy weight of every Empowered Skills setting.
+pub const BETA: f64 = 1.0;
+/// A goal counts as covered when at least this share of the final samples end near it.
+pub const COVER_SHARE: f64 = 0.05;
+/// ... within this distance of it (link lengths).
+pub const COVER_RADIUS: f64 = 0.5;
+
+fn mixture_setting(k0: usize) -> SettingSpec {
+    SettingSpec::new(AlgorithmSpec::MixtureEmpowered(MixtureSpec {
+        epsilon: None,
+        beta: BETA,
+        components: Some(k0),
+        adaptation: Some(Adaptation::default()),
+        quadrature: None,
+    }))
+}
+
+/// The experiment's configuration.
+pub fn config(opts: &ReproduceOptions) -> ExperimentConfig {
+    ExperimentConfig {
+        name: "mixture".into(),
+        seed: opts.seed,
+        trials: opts.trials.unwrap_or(5),
+        iterations: opts.iterations.unwrap_or(100),
+        samples: 100,
+        epsilon: 0.5,
+        task: TaskSpec::named("four-goal-arm"),
+        settings: vec![
+            SettingSpec::new(AlgorithmSpec::Reps(RepsSpec::default())),
+            SettingSpec::new(AlgorithmSpec::Empowered(EmpoweredSpec::new(BETA))),
+            mixture_setting(1),
+            mixture_setting(4),
+        ],
+        final_samples: 200,
+        budget: Default::default(),
+    }
+}
+
+/// The goals a trial's final samples cover ([`COVER_SHARE`] within [`COVER_RADIUS`]).
+pub fn goals_covered(trial: &ArmTrial, goals: &[[f64; 2]]) -> usize {
+    let n = trial.trial.final_samples.len().max(1) as f64;
+    goals
+        .iter()
+        .filter(|g| {
+            let near = trial
+                .trial
+                .final_samples
+                .iter()
+                .filter(|f| (f.outcome[0] - g[0]).hypot(f.outcome[1] - g[1]) <= COVER_RADIUS)
+                .count();
+            near as f64 >= COVER_SHARE * n
+        })
+        .count()
+}
+
+/// Live components at the end of a trial (1 for a single Gaussian).
+pub fn live_components(trial: &ArmTrial) -> usize {
+    trial.mixture.as_ref().map_or(1, |m| m.final_mixture.len())
+}
+
+fn goals_of(r: &ArmResults) -> Result<Vec<[f64; 2]>, ExperimentError> {
+    let c: empowered_tasks::FourGoalArmConfig = r.config.task.options_as()?;
+    Ok(c.goals)
+}
+
+/// Per setting, the goals covered in every trial.
+fn coverage(r: &ArmResults) -> Vec<Vec<usize>> {
+    let goals = goals_of(r).unwrap_or_default();
+    r.trials
+        .iter()
+        .map(|ts| ts.iter().map(|t| goals_covered(t, &goals)).collect())
+        .collect()
+}
+
+fn claims(results: &[ArmResults]) -> Vec<Claim> {
+    let r = &results[0];
+    let cov = coverage(r);
+    let goals = goals_of(r).map_or(4, |g| g.len());
+    let mut out = Vec::new();
+    for (s, setting) in r.config.settings.iter().enumerate() {
+        let full = cov[s].iter().filter(|&&c| c == goals).count();
+        let list = cov[s]
+            .iter()
+            .map(|c| c.to_string())
+            .collect::<Vec<_>>()
+            .join(", ");
+        let mut c = match setting.algorithm {
+            AlgorithmSpec::MixtureEmpowered(_) => Claim::new(
+                format!("mixture.covers-all-goals.{}", setting.slug()),
+                format!(
+                    "{} covers all {goals} goals in at least 4 of {} trials",
+                    setting.label(),
+                    cov[s].len()
+                ),
+            )
+            .holds(full >= 4),
+            _ => Claim::new(
+                format!("mixture.coverage.{}", setting.slug()),
+                format!("goals a single Gaussian covers: {}", setting.label()),
+            ),
+        };
+        c = c
+            .ours(format!(
+                "goals covered per trial: {list}; all {goals} in {full}"
+            ))
+            .number("trials_all_goals", full as f64);
+        out.push(c);
+    }
+    let es = r
+        .config
+        .settings
+        .iter()
+        .position(|s| matches!(s.algorithm, AlgorithmSpec::Empowered(_)));
+    let mix = r
+        .config
+        .settings
+        .iter()
+        .position(|s| matches!(s.algorithm, AlgorithmSpec::MixtureEmpowered(_)));
+    if let (Some(e), Some(m)) = (es, mix) {
+        let (he, hm) = (
+            r.summaries[e].outcome_entropy_knn,
+            r.summaries[m].outcome_entropy_knn,
+        );
+        out.push(
+            Claim::new(
+                "mixture.knn-entropy-above-empowered",
+                format!(
+                    "{}'s k-NN outcome entropy above single-Gaussian Empowered Skills'",
+                    r.summaries[m].label
+                ),
+            )
+            .ours(format!(
+                "{:.2} ± {:.2} vs {:.2} ± {:.2} nats",
+                hm.mean, hm.std, he.mean, he.std
+            ))
+            .number("mixture", hm.mean)
+            .number("empowered", he.mean)
+            .holds(hm.mean > he.mean),
+        );
+    }
+    let eps = r.config.epsilon;
+    let worst = r
+        .trials
+        .iter()
+        .flatten()
+        .flat_map(|t| t.trial.records.iter().filter_map(|x| x.kl))
+        .fold(0.0, f64::max);
+    out.push(
+        Claim::new(
+            "mixture.kl-bound",
+            "every update's sample KL (the joint KL over component and θ that the dual bounds) ≤ ε",
+        )
+        .ours(format!("largest {worst:.6} (ε = {eps})"))
+        .number("largest", worst)
+        .holds(worst <= eps * (1.0 + 1e-9)),
+    );
+    out.push(converged_claim_of("mixture.dual-converged", &r.summaries));
+    out
+}
+
+fn tables(results: &[ArmResults], claims: &[Claim]) -> String {
+    let r = &results[0];
+    let cov = coverage(r);
+    let mut t = String::from(
+        "# Mixture Empowered Skills on the four-goal arm\n\n\
+         Final policy, mean ± std over trials. Goals covered: a goal counts when at least \
+         5 % of the 200 final samples end within 0.5 of it. The outcome entropy is the \
+         Kozachenko–Leonenko k-NN estimate (k = 3): a Gaussian fit is meaningless for a \
+         multi-modal outcome set. Policy entropy of a mixture: H(w) + Σ w_k H_k, an upper \
+         bound on its entropy.\n\n\
+         | setting | goals covered (per trial) | all 4 | k-NN outcome entropy [nats] | mean reward | live components | policy entropy [nats] |\n\
+         |---|---|---|---|---|---|---|\n",
+    );
+    for (s, sum) in r.summaries.iter().enumerate() {
+        let live: Vec<String> = r.trials[s]
+            .iter()
+            .map(|t| live_components(t).to_string())
+            .collect();
+        t.push_str(&format!(
+            "| {} | {} | {} / {} | {:.2} ± {:.2} | {:.3} ± {:.3} | {} | {:.1} ± {:.1} |\n",
+            sum.label,
+            cov[s]
+                .iter()
+                .map(|c| c.to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
+            cov[s].iter().filter(|&&c| c == 4).count(),
+            cov[s].len(),
+            sum.outcome_entropy_knn.mean,
+            sum.outcome_entropy_knn.std,
+            sum.mean_reward.mean,
+            sum.mean_reward.std,
+            live.join(", "),
+            sum.policy_entropy.mean,
+            sum.policy_entropy.std,
+        ));
+    }
+    t.push_str("\nNotes:\n\n");
+    for n in solver_notes(&r.summaries) {
+        t.push_str(&format!("- {n}\n"));
+    }
+    for (s, setting) in r.config.settings.iter().enumerate() {
+        if !matches!(setting.algorithm, AlgorithmSpec::MixtureEmpowered(_)) {
+            continue;
+        }
+        let ups: Vec<_> = r.trials[s]
+            .iter()
+            .filter_map(|t| t.mixture.as_ref())
+            .flat_map(|m| m.updates.iter())
+            .collect();
+        let n = ups.len().max(1) as f64;
+        let adds = ups.iter().filter(|u| u.added).count();
+        let dels: usize = ups.iter().map(|u| u.deleted).sum();
+        let max_joint = ups.iter().map(|u| u.joint_kl).fold(0.0, f64::max);
+        let mean_joint = ups.iter().map(|u| u.joint_kl).sum::<f64>() / n;
+        let max_comp = ups
+            .iter()
+            .flat_map(|u| u.component_kl.iter().cloned())
+            .fold(0.0, f64::max);
+        t.push_str(&format!(
+            "- {}: {adds} components added, {dels} deleted over {} updates; fitted joint KL KL(w'‖w) + Σ w'_k KL_k mean {mean_joint:.3}, largest {max_joint:.3}; largest component KL {max_comp:.3} (reported, not bounded: the bound ε is on the sample KL)\n",
+            setting.label(),
+            ups.len()
+        ));
+    }
+    t.push_str("\n## Claims\n\n");
+    t.push_str(&markdown_list(claims));
+    t
+}
+
+/// The reproduction as data.
+pub fn reproduction(opts: &ReproduceOptions) -> Reproduction<ArmResults> {
+    Reproduction {
+        name: "mixture",
+        table_file: "table_mixture.md",
+        experiments: vec![Part {
+            folder: String::new(),
+            config: config(opts),
+        }],
+        claims,
+        tables,
+        figures: figures::figures,
+    }
+}
+
+/// Runs the reproduction into `opts.out`.
+pub fn reproduce(opts: &ReproduceOptions) -> Result<ReproduceReport, ExperimentError> {
+    driver::run(&reproduction(opts), opts)
+}
