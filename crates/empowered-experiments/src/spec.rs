@@ -383,6 +383,7 @@ impl AlgorithmSpec {
                     },
                     components: s.components.unwrap_or(base.components),
                     adaptation: s.adaptation.unwrap_or(base.adaptation),
+                    bound_fit: base.bound_fit,
                 })
             }
         }

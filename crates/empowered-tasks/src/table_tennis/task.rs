@@ -85,6 +85,9 @@ pub enum OutcomeKind {
     LandingPoint,
     /// Thesis experiment 2: the 1-D speed |v| at the landing.
     ImpactSpeed,
+    /// Both, (x, y, |v|): the landing point and the impact speed as two outcome groups
+    /// for the inverse diversity term.
+    LandingAndSpeed,
 }
 
 /// What a returned ball that does not land on the opponent's half (off the table, on the
@@ -553,6 +556,7 @@ impl TableTennisTask {
         let raw = match self.config.outcome {
             OutcomeKind::LandingPoint => point.to_vec(),
             OutcomeKind::ImpactSpeed => vec![speed],
+            OutcomeKind::LandingAndSpeed => vec![point[0], point[1], speed],
         };
         raw.iter()
             .zip(region.lower.iter().zip(&region.upper))
@@ -639,6 +643,7 @@ impl Task for TableTennisTask {
         match self.config.outcome {
             OutcomeKind::LandingPoint => 2,
             OutcomeKind::ImpactSpeed => 1,
+            OutcomeKind::LandingAndSpeed => 3,
         }
     }
 
@@ -656,6 +661,14 @@ impl Task for TableTennisTask {
                 lower: vec![0.0],
                 upper: vec![12.0],
             },
+            OutcomeKind::LandingAndSpeed => {
+                let w = 0.5 * self.config.physics.table_width;
+                let l = 0.5 * self.config.physics.table_length;
+                OutcomeRegion {
+                    lower: vec![-w, 0.0, 0.0],
+                    upper: vec![w, l, 12.0],
+                }
+            }
         }
     }
 

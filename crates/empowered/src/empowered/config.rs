@@ -6,7 +6,9 @@ use crate::budget::{grid_nodes, Budget, Cost, CostModel};
 use crate::dual::{REFINED_HESSIAN_NODES, REFINED_ITERATION_FACTOR};
 use crate::error::Error;
 use crate::gaussian::CovarianceFloor;
-use crate::outcome::{refined_axis_len, OutcomeSpace, QuadratureConfig, RbfFeatures};
+use crate::outcome::{
+    refined_axis_len, OutcomeGroups, OutcomeSpace, QuadratureConfig, RbfFeatures,
+};
 use crate::reps::{check_beta, check_epsilon, check_population};
 
 /// How the RBF features are chosen.
@@ -99,6 +101,11 @@ pub struct EmpoweredConfig {
     pub covariance_floor: CovarianceFloor,
     /// Memory and work limits, checked before an update allocates.
     pub budget: Budget,
+    /// Outcome groups with signed β (the inverse diversity term,
+    /// [`OutcomeGroups`]); when set, they replace `beta`: the group with β > 0 is the
+    /// entropy term, the groups with β < 0 enter as their tangent lower bound.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outcome_groups: Option<OutcomeGroups>,
 }
 
 impl Default for EmpoweredConfig {
@@ -115,6 +122,7 @@ impl Default for EmpoweredConfig {
             max_iterations: 100,
             covariance_floor: CovarianceFloor::default(),
             budget: Budget::default(),
+            outcome_groups: None,
         }
     }
 }
@@ -167,6 +175,11 @@ impl EmpoweredConfig {
         }
         if self.max_iterations == 0 {
             return Err(Error::param("max_iterations", 0.0, "must be at least 1"));
+        }
+        if let Some(g) = &self.outcome_groups {
+            // Against the outcome dimension when the space is known (update and new).
+            let largest = g.groups.iter().flatten().max().map_or(0, |c| c + 1);
+            g.validate(largest)?;
         }
         self.budget.validate()
     }

@@ -256,6 +256,51 @@ pub fn empowered_update(
     empowered_update_with_reference(dist, dist, batch, config, space, iteration)
 }
 
+/// The update with signed outcome groups (`docs/mixture.md`, "The inverse term"): the
+/// groups with β < 0 add |β|·ln p̂(o_g) to the rewards (the tangent lower bound of −|β|·H
+/// at the batch's outcome density), and the dual's entropy term is that of the group
+/// with β > 0 (none: β = 0, REPS on the augmented rewards).
+fn grouped_update(
+    dist: &Gaussian,
+    reference: &Gaussian,
+    batch: &Batch<'_>,
+    config: &EmpoweredConfig,
+    space: &OutcomeSpace,
+    iteration: usize,
+    groups: &crate::outcome::OutcomeGroups,
+) -> Result<EmpoweredUpdate, Error> {
+    let OutcomeSpace::Continuous(region) = space else {
+        return Err(Error::InvalidInput(
+            "outcome_groups need a continuous outcome space".into(),
+        ));
+    };
+    let sub_space = groups.spreading_space(space)?;
+    let bonus = groups.concentration_bonus(batch.outcomes, region)?;
+    let rewards: Vec<f64> = batch
+        .rewards
+        .iter()
+        .zip(&bonus)
+        .map(|(r, b)| r + b)
+        .collect();
+    let outcomes = groups.project(batch.outcomes);
+    let inner = EmpoweredConfig {
+        beta: groups.spreading().map_or(0.0, |(b, _)| b),
+        outcome_groups: None,
+        ..config.clone()
+    };
+    let sub = Batch::with_outcomes(batch.thetas, &rewards, &outcomes);
+    let mut up =
+        empowered_update_with_reference(dist, reference, &sub, &inner, &sub_space, iteration)?;
+    let spread = bonus.iter().fold(0.0_f64, |m, b| m.max(b.abs()));
+    up.report.notes.push(format!(
+        "outcome groups {:?} with β {:?}: entropy term on {:?}, concentration bonus up to {spread:.3} in reward units",
+        groups.groups,
+        groups.betas,
+        groups.spreading().map(|(_, c)| c.to_vec()),
+    ));
+    Ok(up)
+}
+
 /// [`empowered_update`] with the covariance floor measured against `reference` (the
 /// initial policy, in [`EmpoweredSkills`]) instead of `dist`; see
 /// [`CovarianceFloor`](crate::gaussian::CovarianceFloor).
@@ -271,6 +316,9 @@ pub fn empowered_update_with_reference(
     batch.validate(dist.dim(), 2, Some(space.outcome_dim()))?;
     for o in batch.outcomes {
         check_finite("outcome", o)?;
+    }
+    if let Some(groups) = &config.outcome_groups {
+        return grouped_update(dist, reference, batch, config, space, iteration, groups);
     }
     let (n, d) = (batch.thetas.len(), dist.dim());
     config.budget.check(
@@ -404,6 +452,9 @@ impl EmpoweredSkills {
                     "a finite outcome space needs at least 2 categories",
                 ));
             }
+        }
+        if let Some(g) = &config.outcome_groups {
+            g.spreading_space(&space)?;
         }
         let (n, d) = (config.population_size, initial.dim());
         config.budget.check(

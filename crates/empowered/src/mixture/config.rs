@@ -27,6 +27,10 @@ pub struct MixtureConfig {
     pub components: usize,
     /// The rules that add and delete components.
     pub adaptation: Adaptation,
+    /// Whether the fitted joint KL(w' ‖ w) + Σ_k w'_k KL(N'_k ‖ N_k) is held ≤ ε by
+    /// moving every fitted parameter back toward the old one (default true); off, the
+    /// fit is the plain weighted ML fit (K = 1: exactly Empowered Skills' fit).
+    pub bound_fit: bool,
 }
 
 impl Default for MixtureConfig {
@@ -35,6 +39,7 @@ impl Default for MixtureConfig {
             empowered: EmpoweredConfig::default(),
             components: 1,
             adaptation: Adaptation::default(),
+            bound_fit: true,
         }
     }
 }

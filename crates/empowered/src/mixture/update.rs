@@ -36,6 +36,10 @@ pub struct MixtureReport {
     /// The joint KL KL(w' ‖ w) + Σ_k w'_k KL(N'_k ‖ N_k), an upper bound on the
     /// mixture's KL(π' ‖ π) (before any add or delete).
     pub joint_kl: f64,
+    /// The step t ∈ [0, 1] of the bounded fit (1: the ML fit itself).
+    pub fit_step: f64,
+    /// The ML fit's joint KL before the bound moved it back.
+    pub ml_joint_kl: f64,
     /// Components deleted after the fit (indices into the fitted mixture).
     pub deleted: Vec<Deletion>,
     /// A component added after the deletions.
@@ -218,25 +222,28 @@ pub fn mixture_update(
             "the fitted mixture weights do not have a positive sum".into(),
         ));
     }
-    let new_w: Vec<f64> = raw_weights.iter().map(|w| w / total).collect();
-    let component_kl: Vec<f64> = fitted
-        .iter()
-        .zip(mix.components())
-        .map(|(a, b)| a.kl(b))
-        .collect();
-    let weight_kl: f64 = new_w
-        .iter()
-        .zip(mix.weights())
-        .filter(|(a, _)| **a > 0.0)
-        .map(|(a, b)| a * (a / b).ln())
-        .sum::<f64>()
-        .max(0.0);
-    let joint_kl = weight_kl
-        + new_w
-            .iter()
-            .zip(&component_kl)
-            .map(|(w, k)| w * k)
-            .sum::<f64>();
+    let ml_w: Vec<f64> = raw_weights.iter().map(|w| w / total).collect();
+    let ml_kl = joint_kl_of(mix, &ml_w, &fitted);
+    // The ML fit can move a component that drew few samples far (its KL is not the
+    // sample KL); the bound moves all parameters back along one step t ∈ [0, 1].
+    let (fit_step, new_w, fitted) = if config.bound_fit && ml_kl.2 > config.empowered.epsilon {
+        bounded_fit(mix, &ml_w, &fitted, config.empowered.epsilon)?
+    } else {
+        (1.0, ml_w, fitted)
+    };
+    let (weight_kl, component_kl, joint_kl) = joint_kl_of(mix, &new_w, &fitted);
+    if config.bound_fit && joint_kl > config.empowered.epsilon * (1.0 + SPLIT_TOLERANCE) {
+        return Err(Error::Numerical(format!(
+            "the fitted joint KL {joint_kl} exceeds ε = {}",
+            config.empowered.epsilon
+        )));
+    }
+    if fit_step < 1.0 {
+        update.notes.push(format!(
+            "the ML fit's joint KL {:.3} exceeded ε: every parameter moved {fit_step:.3} of the way",
+            ml_kl.2
+        ));
+    }
     update.covariance_floor_applied = floored;
     update.covariance_floor_directions = directions;
     update.entropy_before = mix.joint_entropy();
@@ -271,6 +278,8 @@ pub fn mixture_update(
         weight_kl,
         component_kl,
         joint_kl,
+        fit_step,
+        ml_joint_kl: ml_kl.2,
         deleted,
         added,
         components_before: k_old,
@@ -278,6 +287,76 @@ pub fn mixture_update(
         weights_after: mixture.weights().to_vec(),
     };
     Ok(MixtureUpdate { mixture, report })
+}
+
+/// KL(w' ‖ w), every KL(N'_k ‖ N_k), and their joint KL(w' ‖ w) + Σ_k w'_k KL_k.
+fn joint_kl_of(mix: &GaussianMixture, w: &[f64], comps: &[Gaussian]) -> (f64, Vec<f64>, f64) {
+    let component_kl: Vec<f64> = comps
+        .iter()
+        .zip(mix.components())
+        .map(|(a, b)| a.kl(b))
+        .collect();
+    let weight_kl = w
+        .iter()
+        .zip(mix.weights())
+        .filter(|(a, _)| **a > 0.0)
+        .map(|(a, b)| a * (a / b).ln())
+        .sum::<f64>()
+        .max(0.0);
+    let joint = weight_kl + w.iter().zip(&component_kl).map(|(a, k)| a * k).sum::<f64>();
+    (weight_kl, component_kl, joint)
+}
+
+/// The parameters a fraction t of the way from the old mixture to the fitted one:
+/// w_t = (1 − t)w + t w', m_t = m + t(m' − m), Σ_t = (1 − t)Σ + tΣ' (positive definite
+/// as a convex combination).
+fn interpolate(
+    mix: &GaussianMixture,
+    w: &[f64],
+    comps: &[Gaussian],
+    t: f64,
+) -> Result<(Vec<f64>, Vec<Gaussian>), Error> {
+    let wt = mix
+        .weights()
+        .iter()
+        .zip(w)
+        .map(|(a, b)| (1.0 - t) * a + t * b)
+        .collect();
+    let ct = mix
+        .components()
+        .iter()
+        .zip(comps)
+        .map(|(a, b)| {
+            let cov = a.cov() * (1.0 - t) + b.cov() * t;
+            Gaussian::new(
+                a.mean() + (b.mean() - a.mean()) * t,
+                (&cov + cov.transpose()) * 0.5,
+            )
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok((wt, ct))
+}
+
+/// The largest step t (bisection, 60 halvings, the feasible end kept) whose joint KL
+/// stays ≤ ε; t = 0 is the old mixture, of joint KL 0.
+fn bounded_fit(
+    mix: &GaussianMixture,
+    w: &[f64],
+    comps: &[Gaussian],
+    epsilon: f64,
+) -> Result<(f64, Vec<f64>, Vec<Gaussian>), Error> {
+    let (mut lo, mut hi) = (0.0, 1.0);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        let (wt, ct) = interpolate(mix, w, comps, mid)?;
+        if joint_kl_of(mix, &wt, &ct).2 <= epsilon {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let (wt, ct) = interpolate(mix, w, comps, lo)?;
+    Ok((lo, wt, ct))
 }
 
 /// Labels for θ not drawn by `ask`: each θ's most responsible component.

@@ -13,8 +13,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{check_finite, check_len, short, Error};
 
+mod groups;
 mod quadrature;
 
+pub use groups::OutcomeGroups;
 pub use quadrature::{
     refined_axis_cap, refined_axis_len, Quadrature, QuadratureConfig, REFINED_NODE_FACTOR,
 };

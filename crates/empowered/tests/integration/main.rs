@@ -7,6 +7,7 @@ mod cmaes;
 mod contextual;
 mod contextual_refined;
 mod dual;
+mod inverse;
 mod mixture;
 mod more;
 mod refined_quadrature;

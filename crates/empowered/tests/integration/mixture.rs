@@ -53,6 +53,8 @@ fn one_component_without_adaptation_is_empowered_skills() {
             empowered: es_config,
             components: 1,
             adaptation: Adaptation::off(),
+            // Empowered Skills' own (unbounded) ML fit, so that the Gaussians match too.
+            bound_fit: false,
         },
     )
     .unwrap();
@@ -97,6 +99,7 @@ fn the_dual_over_joint_samples_has_the_finite_difference_gradient() {
         },
         components: 2,
         adaptation: Adaptation::off(),
+        bound_fit: true,
     };
     let up = mixture_update(
         &mix,
@@ -224,6 +227,18 @@ fn every_update_holds_the_bound_and_its_chain_rule_split() {
             "iteration {it}"
         );
         assert_eq!(rep.component_kl.len(), rep.components_before);
+        // The bounded fit: the joint KL (an upper bound on the mixture's KL) ≤ ε, and
+        // recomputed from its parts.
+        assert!(
+            rep.joint_kl <= 0.5 * (1.0 + 1e-9),
+            "iteration {it}: {}",
+            rep.joint_kl
+        );
+        assert!(
+            rep.fit_step > 0.0 && rep.fit_step <= 1.0 && rep.ml_joint_kl >= rep.joint_kl - 1e-12
+        );
+        assert!(rep.weight_kl <= rep.joint_kl + 1e-12, "iteration {it}");
+        assert!(rep.component_kl.iter().all(|c| c.is_finite() && *c >= 0.0));
         let w = mix.distribution().weights();
         assert!(
             (w.iter().sum::<f64>() - 1.0).abs() <= 1e-12,

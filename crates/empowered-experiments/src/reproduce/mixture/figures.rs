@@ -113,7 +113,7 @@ pub(super) fn figures(all: &[ArmResults], out: &Path) -> Result<Vec<PathBuf>, Ex
                     shown[s] + 1,
                     super::live_components(t)
                 ),
-                sets: Vec::new(),
+                sets: vec![PointSet::new("goal", goals.to_vec()).with_color(palette(3))],
                 target: None,
                 shapes,
             }
