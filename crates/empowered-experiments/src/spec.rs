@@ -87,6 +87,10 @@ pub struct EmpoweredSpec {
     /// The weighted fit's covariance floor (default as for REPS).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub covariance_floor: Option<CovarianceFloor>,
+    /// Outcome groups with signed β (`empowered::outcome::OutcomeGroups`); set, they
+    /// replace `beta` (`docs/mixture.md`, "The inverse term").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outcome_groups: Option<empowered::outcome::OutcomeGroups>,
 }
 
 impl EmpoweredSpec {
@@ -100,6 +104,7 @@ impl EmpoweredSpec {
             matching: None,
             nu_bound: None,
             covariance_floor: None,
+            outcome_groups: None,
         }
     }
 }
@@ -285,7 +290,10 @@ impl AlgorithmSpec {
     pub fn default_label(&self) -> String {
         match self {
             AlgorithmSpec::Reps(_) => "REPS".into(),
-            AlgorithmSpec::Empowered(s) => format!("β={}", s.beta),
+            AlgorithmSpec::Empowered(s) => match &s.outcome_groups {
+                None => format!("β={}", s.beta),
+                Some(g) => format!("β={:?} on {:?}", g.betas, g.groups),
+            },
             AlgorithmSpec::More(_) => "MORE".into(),
             AlgorithmSpec::Cmaes(_) => "CMA-ES".into(),
             AlgorithmSpec::ContextualReps(_) => "cREPS".into(),
@@ -330,6 +338,7 @@ impl AlgorithmSpec {
                     covariance_floor: s.covariance_floor.unwrap_or_default(),
                     nu_bound: s.nu_bound.unwrap_or(base.nu_bound),
                     budget: d.budget,
+                    outcome_groups: s.outcome_groups.clone(),
                     ..base
                 })
             }

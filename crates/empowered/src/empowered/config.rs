@@ -128,6 +128,15 @@ impl Default for EmpoweredConfig {
 }
 
 impl EmpoweredConfig {
+    /// The outcome space the dual integrates over: with outcome groups, that of the group
+    /// with β > 0.
+    pub fn dual_space(&self, space: &OutcomeSpace) -> Result<OutcomeSpace, Error> {
+        match &self.outcome_groups {
+            None => Ok(space.clone()),
+            Some(g) => g.spreading_space(space),
+        }
+    }
+
     /// Checks every field's range.
     pub fn validate(&self) -> Result<(), Error> {
         check_epsilon(self.epsilon)?;
@@ -191,11 +200,14 @@ impl CostModel for EmpoweredConfig {
     /// (N·d², d³) and, if [`QuadratureConfig::refine`] is on, the refined re-solve's worst
     /// case.
     fn update_cost(&self, space: &OutcomeSpace, n: usize, d: usize) -> Result<Cost, Error> {
-        plain_update_cost(space, self, n, d)
+        plain_update_cost(&self.dual_space(space)?, self, n, d)
     }
 
     fn describe(&self, space: &OutcomeSpace, n: usize, d: usize) -> String {
-        plain_describe(space, self, n, d)
+        match self.dual_space(space) {
+            Ok(s) => plain_describe(&s, self, n, d),
+            Err(_) => plain_describe(space, self, n, d),
+        }
     }
 }
 

@@ -5,10 +5,10 @@ use std::path::{Path, PathBuf};
 
 use empowered_plot::{
     learning_curves, palette, scatter_panels, CurvePanel, CurveSeries, LearningCurves, PointSet,
-    ScatterPanel, ScatterPanels, Shape,
+    Rgb, ScatterPanel, ScatterPanels, Shape,
 };
 
-use super::{goals_covered, goals_of, ArmResults, ArmTrial, COVER_RADIUS};
+use super::{goals_covered, goals_of, ArmTrial, COVER_RADIUS};
 use crate::reproduce::figures::plot_error;
 use crate::ExperimentError;
 
@@ -34,14 +34,19 @@ fn goal_shapes(goals: &[[f64; 2]]) -> Vec<Shape> {
                     [g[0] + COVER_RADIUS * a.cos(), g[1] + COVER_RADIUS * a.sin()]
                 })
                 .collect(),
-            color: palette(3),
+            color: Rgb::BLACK,
             width: 2,
         })
         .collect()
 }
 
-pub(super) fn figures(all: &[ArmResults], out: &Path) -> Result<Vec<PathBuf>, ExperimentError> {
-    let r = &all[0];
+pub(super) fn figures(
+    all: &[super::MixtureResults],
+    out: &Path,
+) -> Result<Vec<PathBuf>, ExperimentError> {
+    let Some(r) = super::arm(all) else {
+        return Ok(Vec::new());
+    };
     let goals = goals_of(r)?;
     let n_trials = r.config.trials;
     let shown: Vec<usize> = r.trials.iter().map(|t| shown(t, &goals)).collect();
@@ -113,7 +118,7 @@ pub(super) fn figures(all: &[ArmResults], out: &Path) -> Result<Vec<PathBuf>, Ex
                     shown[s] + 1,
                     super::live_components(t)
                 ),
-                sets: vec![PointSet::new("goal", goals.to_vec()).with_color(palette(3))],
+                sets: vec![PointSet::new("goal", goals.to_vec()).with_color(Rgb::BLACK)],
                 target: None,
                 shapes,
             }

@@ -12,12 +12,18 @@ use empowered::mixture::Adaptation;
 use crate::config::{ExperimentConfig, SettingSpec, TaskSpec};
 use crate::reproduce::claim::{markdown_list, Claim};
 use crate::reproduce::claims::{converged_claim_of, solver_notes};
-use crate::reproduce::driver::{self, Part, Reproduction};
+use std::path::Path;
+
+use empowered_tasks::table_tennis::TableTennisTrace;
+
+use crate::experiment::{ExperimentResults, RunOptions};
+use crate::reproduce::driver::{self, Experiment, Part, Reproduction};
 use crate::reproduce::{ReproduceOptions, ReproduceReport};
 use crate::spec::{AlgorithmSpec, EmpoweredSpec, MixtureSpec, RepsSpec};
 use crate::ExperimentError;
 
 mod figures;
+pub mod inverse;
 pub mod run;
 
 pub use run::{run_arm_experiment, ArmResults, ArmTrial, MixtureTrace};
@@ -62,6 +68,11 @@ pub fn config(opts: &ReproduceOptions) -> ExperimentConfig {
 
 /// The goals a trial's final samples cover ([`COVER_SHARE`] within [`COVER_RADIUS`]).
 pub fn goals_covered(trial: &ArmTrial, goals: &[[f64; 2]]) -> usize {
+    goals_within(trial, goals, COVER_RADIUS)
+}
+
+/// The goals with at least [`COVER_SHARE`] of the final samples within `radius`.
+pub fn goals_within(trial: &ArmTrial, goals: &[[f64; 2]], radius: f64) -> usize {
     let n = trial.trial.final_samples.len().max(1) as f64;
     goals
         .iter()
@@ -70,7 +81,7 @@ pub fn goals_covered(trial: &ArmTrial, goals: &[[f64; 2]]) -> usize {
                 .trial
                 .final_samples
                 .iter()
-                .filter(|f| (f.outcome[0] - g[0]).hypot(f.outcome[1] - g[1]) <= COVER_RADIUS)
+                .filter(|f| (f.outcome[0] - g[0]).hypot(f.outcome[1] - g[1]) <= radius)
                 .count();
             near as f64 >= COVER_SHARE * n
         })
@@ -96,8 +107,10 @@ fn coverage(r: &ArmResults) -> Vec<Vec<usize>> {
         .collect()
 }
 
-fn claims(results: &[ArmResults]) -> Vec<Claim> {
-    let r = &results[0];
+fn claims(results: &[MixtureResults]) -> Vec<Claim> {
+    let Some(r) = arm(results) else {
+        return Vec::new();
+    };
     let cov = coverage(r);
     let goals = goals_of(r).map_or(4, |g| g.len());
     let mut out = Vec::new();
@@ -179,21 +192,31 @@ fn claims(results: &[ArmResults]) -> Vec<Claim> {
         .holds(worst <= eps * (1.0 + 1e-9)),
     );
     out.push(converged_claim_of("mixture.dual-converged", &r.summaries));
+    if let Some(inv) = inverse_part(results) {
+        out.extend(inverse::claims(inv));
+        out.push(converged_claim_of(
+            "mixture.inverse.dual-converged",
+            &inv.summaries,
+        ));
+    }
     out
 }
 
-fn tables(results: &[ArmResults], claims: &[Claim]) -> String {
-    let r = &results[0];
+fn tables(results: &[MixtureResults], claims: &[Claim]) -> String {
+    let Some(r) = arm(results) else {
+        return String::new();
+    };
     let cov = coverage(r);
     let mut t = String::from(
         "# Mixture Empowered Skills on the four-goal arm\n\n\
          Final policy, mean ± std over trials. Goals covered: a goal counts when at least \
-         5 % of the 200 final samples end within 0.5 of it. The outcome entropy is the \
+         5 % of the 200 final samples end within 0.5 of it (the claim's criterion); \
+         “within 1.0” counts the goals with 5 % within 1.0, a diagnostic only. The outcome entropy is the \
          Kozachenko–Leonenko k-NN estimate (k = 3): a Gaussian fit is meaningless for a \
          multi-modal outcome set. Policy entropy of a mixture: H(w) + Σ w_k H_k, an upper \
          bound on its entropy.\n\n\
-         | setting | goals covered (per trial) | all 4 | k-NN outcome entropy [nats] | mean reward | live components | policy entropy [nats] |\n\
-         |---|---|---|---|---|---|---|\n",
+         | setting | goals covered (per trial) | all 4 | within 1.0 (diagnostic) | k-NN outcome entropy [nats] | mean reward | live components | policy entropy [nats] |\n\
+         |---|---|---|---|---|---|---|---|\n",
     );
     for (s, sum) in r.summaries.iter().enumerate() {
         let live: Vec<String> = r.trials[s]
@@ -201,7 +224,7 @@ fn tables(results: &[ArmResults], claims: &[Claim]) -> String {
             .map(|t| live_components(t).to_string())
             .collect();
         t.push_str(&format!(
-            "| {} | {} | {} / {} | {:.2} ± {:.2} | {:.3} ± {:.3} | {} | {:.1} ± {:.1} |\n",
+            "| {} | {} | {} / {} | {} | {:.2} ± {:.2} | {:.3} ± {:.3} | {} | {:.1} ± {:.1} |\n",
             sum.label,
             cov[s]
                 .iter()
@@ -210,6 +233,11 @@ fn tables(results: &[ArmResults], claims: &[Claim]) -> String {
                 .join(", "),
             cov[s].iter().filter(|&&c| c == 4).count(),
             cov[s].len(),
+            r.trials[s]
+                .iter()
+                .map(|t| goals_within(t, &goals_of(r).unwrap_or_default(), 1.0).to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
             sum.outcome_entropy_knn.mean,
             sum.outcome_entropy_knn.std,
             sum.mean_reward.mean,
@@ -247,20 +275,87 @@ fn tables(results: &[ArmResults], claims: &[Claim]) -> String {
             ups.len()
         ));
     }
+    if let Some(inv) = inverse_part(results) {
+        t.push_str(&inverse::table(inv));
+        t.push_str("\nNotes:\n\n");
+        for n in solver_notes(&inv.summaries) {
+            t.push_str(&format!("- {n}\n"));
+        }
+    }
     t.push_str("\n## Claims\n\n");
     t.push_str(&markdown_list(claims));
     t
 }
 
-/// The reproduction as data.
-pub fn reproduction(opts: &ReproduceOptions) -> Reproduction<ArmResults> {
+/// The two experiments' results: the four-goal arm, and table tennis with the inverse
+/// term.
+#[derive(Debug, Clone)]
+pub enum MixtureResults {
+    /// The four-goal arm.
+    Arm(ArmResults),
+    /// Table tennis with signed outcome groups.
+    Inverse(ExperimentResults<TableTennisTrace>),
+}
+
+fn arm(results: &[MixtureResults]) -> Option<&ArmResults> {
+    results.iter().find_map(|r| match r {
+        MixtureResults::Arm(a) => Some(a),
+        MixtureResults::Inverse(_) => None,
+    })
+}
+
+fn inverse_part(results: &[MixtureResults]) -> Option<&ExperimentResults<TableTennisTrace>> {
+    results.iter().find_map(|r| match r {
+        MixtureResults::Inverse(a) => Some(a),
+        MixtureResults::Arm(_) => None,
+    })
+}
+
+impl Experiment for MixtureResults {
+    fn check(config: &ExperimentConfig) -> Result<(), ExperimentError> {
+        if config.task.name == "table-tennis" {
+            ExperimentResults::<TableTennisTrace>::check(config)
+        } else {
+            ArmResults::check(config)
+        }
+    }
+    fn run(c: &ExperimentConfig, out: &Path, o: &RunOptions) -> Result<Self, ExperimentError> {
+        Ok(if c.task.name == "table-tennis" {
+            MixtureResults::Inverse(ExperimentResults::<TableTennisTrace>::run(c, out, o)?)
+        } else {
+            MixtureResults::Arm(ArmResults::run(c, out, o)?)
+        })
+    }
+    fn resumed(&self) -> usize {
+        match self {
+            MixtureResults::Arm(a) => a.resumed(),
+            MixtureResults::Inverse(a) => a.resumed(),
+        }
+    }
+    fn summary(&self) -> Result<serde_json::Value, ExperimentError> {
+        match self {
+            MixtureResults::Arm(a) => a.summary(),
+            MixtureResults::Inverse(a) => a.summary(),
+        }
+    }
+}
+
+/// The reproduction as data: the four-goal arm in `<out>/four-goal-arm`, table tennis
+/// with the inverse term in `<out>/table-tennis-inverse`.
+pub fn reproduction(opts: &ReproduceOptions) -> Reproduction<MixtureResults> {
     Reproduction {
         name: "mixture",
         table_file: "table_mixture.md",
-        experiments: vec![Part {
-            folder: String::new(),
-            config: config(opts),
-        }],
+        experiments: vec![
+            Part {
+                folder: "four-goal-arm".into(),
+                config: config(opts),
+            },
+            Part {
+                folder: "table-tennis-inverse".into(),
+                config: inverse::config(opts),
+            },
+        ],
         claims,
         tables,
         figures: figures::figures,
