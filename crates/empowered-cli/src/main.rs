@@ -4,7 +4,9 @@
 //! - `empowered reproduce table-tennis` reproduces its section 5.2;
 //! - `empowered reproduce contextual` runs contextual REPS against contextual Empowered
 //!   Skills;
-//! - `empowered reproduce all` runs all three and writes a self-contained `report.html`;
+//! - `empowered reproduce mixture` runs mixture Empowered Skills on the four-goal arm and
+//!   the inverse diversity term on table tennis;
+//! - `empowered reproduce all` runs all of them and writes a self-contained `report.html`;
 //! - `empowered run experiment.toml` runs an experiment described in TOML (plain or
 //!   contextual task);
 //! - `empowered update batch.json` performs one offline update (JSON in, JSON out).
@@ -390,6 +392,13 @@ fn run() -> Result<()> {
                     print_contextual(
                         &run_contextual_experiment(&cfg, &task, &out, &opts)?.summaries,
                     );
+                }
+                "four-goal-arm" => {
+                    let task = empowered_tasks::FourGoalArm::new(
+                        cfg.task.options_as().context(options("four-goal-arm"))?,
+                    )?;
+                    let r = reproduce::mixture::run_arm_experiment(&cfg, &task, &out, &opts)?;
+                    print_summary(&r.summaries);
                 }
                 other => bail!("task {other:?} is not available in `run`"),
             }

@@ -177,6 +177,9 @@ pub struct MixtureSpec {
     /// The add/delete rules (default `empowered::mixture::Adaptation::default()`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub adaptation: Option<Adaptation>,
+    /// Outcome groups with signed β, as for Empowered Skills.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outcome_groups: Option<empowered::outcome::OutcomeGroups>,
     /// Quadrature of the outcome integral.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub quadrature: Option<QuadratureConfig>,
@@ -388,6 +391,7 @@ impl AlgorithmSpec {
                         seed,
                         quadrature: s.quadrature.unwrap_or_default(),
                         budget: d.budget,
+                        outcome_groups: s.outcome_groups.clone(),
                         ..base.empowered
                     },
                     components: s.components.unwrap_or(base.components),

@@ -4,6 +4,7 @@
 
 mod contextual_repro;
 mod fuzz;
+mod mixture_repro;
 mod offline_contextual;
 mod reaching_repro;
 mod report_browser;

@@ -2,10 +2,37 @@
 //! and go"), each a step with its own KL bound.
 
 use super::distribution::{argmax, normalised, GaussianMixture};
-use super::update::{Addition, Deletion};
+use serde::{Deserialize, Serialize};
+
 use super::Adaptation;
 use crate::error::Error;
 use crate::gaussian::Gaussian;
+
+/// A deleted component.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Deletion {
+    /// Its index in the fitted mixture.
+    pub component: usize,
+    /// Its weight.
+    pub weight: f64,
+    /// −ln(1 − w) ≥ KL of the deletion.
+    pub kl_bound: f64,
+}
+
+/// An added component.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Addition {
+    /// The batch sample it is centred on.
+    pub sample: usize,
+    /// ln(N p_i) + ln q(θ_i) − ln π'(θ_i) at that sample, in nats.
+    pub score: f64,
+    /// The component whose covariance it took.
+    pub parent: usize,
+    /// Its weight δ.
+    pub weight: f64,
+    /// δ·min_k [KL(g ‖ N_k) − ln w_k] ≥ KL of the add step (≤ `add_kl`).
+    pub kl_bound: f64,
+}
 
 /// The fitted mixture with every component below the deletion threshold removed (weight
 /// exactly 0 when adaptation is off) and the rest renormalised. The largest component

@@ -48,9 +48,10 @@ mod config;
 mod distribution;
 mod update;
 
+pub use adapt::{Addition, Deletion};
 pub use config::{Adaptation, MixtureConfig};
 pub use distribution::{GaussianMixture, MixtureRepr};
-pub use update::{mixture_update, Addition, Deletion, MixtureReport, MixtureUpdate};
+pub use update::{mixture_update, MixtureReport, MixtureUpdate};
 
 /// Domain tag of the initial component means' stream (apart from ask and tell).
 const INIT: u64 = 11;

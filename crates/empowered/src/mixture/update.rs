@@ -4,6 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::adapt::{Addition, Deletion};
 use super::distribution::GaussianMixture;
 use super::MixtureConfig;
 use crate::algorithm::{Batch, UpdateReport};
@@ -50,32 +51,6 @@ pub struct MixtureReport {
     pub components_after: usize,
     /// The weights after it.
     pub weights_after: Vec<f64>,
-}
-
-/// A deleted component.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Deletion {
-    /// Its index in the fitted mixture.
-    pub component: usize,
-    /// Its weight.
-    pub weight: f64,
-    /// −ln(1 − w) ≥ KL of the deletion.
-    pub kl_bound: f64,
-}
-
-/// An added component.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Addition {
-    /// The batch sample it is centred on.
-    pub sample: usize,
-    /// ln(N p_i) + ln q(θ_i) − ln π'(θ_i) at that sample, in nats.
-    pub score: f64,
-    /// The component whose covariance it took.
-    pub parent: usize,
-    /// Its weight δ.
-    pub weight: f64,
-    /// δ·min_k [KL(g ‖ N_k) − ln w_k] ≥ KL of the add step (≤ `add_kl`).
-    pub kl_bound: f64,
 }
 
 /// The result of [`mixture_update`].

@@ -145,8 +145,10 @@ pub fn table(r: &ExperimentResults<TableTennisTrace>) -> String {
         "\n## The inverse term on table tennis\n\n\
          Outcome (x, y, |v|): landing point and impact speed; {} trials of {} iterations of \
          {} samples, {} final samples. Landing entropy: k-NN (k = 3) of the final landings.\n\n\
-         | setting | landing k-NN entropy [nats] | impact-speed std [m/s] | mean reward |\n\
-         |---|---|---|---|\n",
+         The speed std is over all final samples (a lost return's speed is taken at its \
+         exit); the last column gives it per trial over the returns that landed only.\n\n\
+         | setting | landing k-NN entropy [nats] | impact-speed std [m/s] | mean reward | speed std per trial | landed only, per trial |\n\
+         |---|---|---|---|---|---|\n",
         r.config.trials, r.config.iterations, r.config.samples, r.config.final_samples
     );
     for (s, sum) in r.summaries.iter().enumerate() {
@@ -154,8 +156,31 @@ pub fn table(r: &ExperimentResults<TableTennisTrace>) -> String {
             stat(m[s].iter().map(|x| x.0)),
             stat(m[s].iter().map(|x| x.1)),
         );
+        let per_trial = m[s]
+            .iter()
+            .map(|x| format!("{:.4}", x.1))
+            .collect::<Vec<_>>()
+            .join(", ");
+        let landed = r.trials[s]
+            .iter()
+            .map(|t| {
+                let v: Vec<f64> = t
+                    .final_samples
+                    .iter()
+                    .filter(|f| f.failure.is_none())
+                    .map(|f| f.outcome[2])
+                    .collect();
+                if v.len() < 2 {
+                    return "–".to_string();
+                }
+                let mean = v.iter().sum::<f64>() / v.len() as f64;
+                let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (v.len() - 1) as f64;
+                format!("{:.4}", var.sqrt())
+            })
+            .collect::<Vec<_>>()
+            .join(", ");
         t.push_str(&format!(
-            "| {} | {:.2} ± {:.2} | {:.4} ± {:.4} | {:.2} ± {:.2} |\n",
+            "| {} | {:.2} ± {:.2} | {:.4} ± {:.4} | {:.2} ± {:.2} | {per_trial} | {landed} |\n",
             sum.label, h.mean, h.std, sd.mean, sd.std, sum.mean_reward.mean, sum.mean_reward.std
         ));
     }

@@ -42,6 +42,7 @@ fn mixture_setting(k0: usize) -> SettingSpec {
         components: Some(k0),
         adaptation: Some(Adaptation::default()),
         quadrature: None,
+        outcome_groups: None,
     }))
 }
 
