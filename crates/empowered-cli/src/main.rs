@@ -187,7 +187,7 @@ enum Which {
     /// Section 5.2: robot table tennis, landing-point and impact-speed experiments
     /// (Table 5.2, Figures 5.4–5.9).
     TableTennis(ReproduceArgs),
-    /// Every experiment of chapter 5 and the contextual experiment, each in its own
+    /// Every experiment of chapter 5, the contextual and the mixture experiments, each in its own
     /// folder, and a self-contained `report.html` (claims, tables, figures, settings)
     /// beside them.
     All(ReproduceArgs),

@@ -9,8 +9,8 @@
 //! outcome term is the entropy of the mixture's outcome density), and every component
 //! and the weights are fitted from the reweighted samples. The sample KL ≤ ε is
 //! enforced by the dual (and its chain-rule split into weights and components is
-//! checked after every update); the fitted weights' and components' KLs and their
-//! joint are reported ([`MixtureReport`]). Components below a weight are deleted and a
+//! checked after every update); the fitted joint KL, an upper bound on the mixture's
+//! KL, is held ≤ ε by a bounded fit and reported with its parts ([`MixtureReport`]). Components below a weight are deleted and a
 //! component is added where the mixture explains up-weighted samples badly
 //! ([`Adaptation`]), each step with its own KL bound.
 //!

@@ -192,6 +192,22 @@ fn claims(results: &[MixtureResults]) -> Vec<Claim> {
         .number("largest", worst)
         .holds(worst <= eps * (1.0 + 1e-9)),
     );
+    let worst_joint = r
+        .trials
+        .iter()
+        .flatten()
+        .filter_map(|t| t.mixture.as_ref())
+        .flat_map(|m| m.updates.iter().map(|u| u.joint_kl))
+        .fold(0.0, f64::max);
+    out.push(
+        Claim::new(
+            "mixture.joint-kl-bound",
+            "every mixture update's fitted joint KL KL(w'‖w) + Σ w'_k KL(N'_k‖N_k), an upper bound on the mixture's KL, ≤ ε",
+        )
+        .ours(format!("largest {worst_joint:.6} (ε = {eps})"))
+        .number("largest", worst_joint)
+        .holds(worst_joint <= eps * (1.0 + 1e-9)),
+    );
     out.push(converged_claim_of("mixture.dual-converged", &r.summaries));
     if let Some(inv) = inverse_part(results) {
         out.extend(inverse::claims(inv));
@@ -271,7 +287,7 @@ fn tables(results: &[MixtureResults], claims: &[Claim]) -> String {
             .flat_map(|u| u.component_kl.iter().cloned())
             .fold(0.0, f64::max);
         t.push_str(&format!(
-            "- {}: {adds} components added, {dels} deleted over {} updates; fitted joint KL KL(w'‖w) + Σ w'_k KL_k mean {mean_joint:.3}, largest {max_joint:.3}; largest component KL {max_comp:.3} (reported, not bounded: the bound ε is on the sample KL)\n",
+            "- {}: {adds} components added, {dels} deleted over {} updates; fitted joint KL KL(w'‖w) + Σ w'_k KL_k mean {mean_joint:.3}, largest {max_joint:.3}; largest single component KL {max_comp:.3} (a component is not bounded alone; the joint KL is held ≤ ε)\n",
             setting.label(),
             ups.len()
         ));

@@ -153,6 +153,9 @@ pub fn run_arm_experiment(
     })
 }
 
+/// Rewards, outcomes and failure counts of a batch.
+type Evaluated = (Vec<f64>, Vec<Vec<f64>>, BTreeMap<String, usize>);
+
 /// Rewards, outcomes and failures of a batch; sample i on the stream
 /// `(seed, ROLLOUT, iteration, i)`, as the runner's trials.
 fn evaluate(
@@ -160,7 +163,7 @@ fn evaluate(
     thetas: &[Vec<f64>],
     seed: u64,
     iteration: usize,
-) -> Result<(Vec<f64>, Vec<Vec<f64>>, BTreeMap<String, usize>), ExperimentError> {
+) -> Result<Evaluated, ExperimentError> {
     let rollouts: Vec<_> = thetas
         .par_iter()
         .enumerate()
