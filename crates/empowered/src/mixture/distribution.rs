@@ -335,12 +335,13 @@ mod tests {
         let m = two();
         let r = m.responsibilities(&[0.1, 0.2]).unwrap();
         assert!((r.iter().sum::<f64>() - 1.0).abs() < 1e-12);
-        // A midpoint rule over a box holding nearly all the mass.
+        // A midpoint rule over [−6, 6] × [−5, 5]: at least 5.6 std from every mean, so
+        // the mass outside is below 1e-7.
         let h = 0.05;
         let mut total = 0.0;
         for i in 0..240 {
-            for j in 0..160 {
-                let x = [-6.0 + (i as f64 + 0.5) * h, -3.0 + (j as f64 + 0.5) * h];
+            for j in 0..200 {
+                let x = [-6.0 + (i as f64 + 0.5) * h, -5.0 + (j as f64 + 0.5) * h];
                 total += m.log_pdf(&x).unwrap().exp() * h * h;
             }
         }

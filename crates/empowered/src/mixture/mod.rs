@@ -1,5 +1,5 @@
 //! Mixture Empowered Skills: a K-component Gaussian mixture as the search distribution,
-//! with the Empowered Skills objective E[R] + β·H(O) of the whole mixture's outcome
+//! with the Empowered Skills objective E\[R\] + β·H(O) of the whole mixture's outcome
 //! density and components that come and go.
 //!
 //! The update (derived in `docs/mixture.md`) bounds the mixture's KL by the KL of the
