@@ -124,7 +124,7 @@ pub struct SettingSpec {
 }
 
 /// The keys each algorithm takes, for the error on a key of another algorithm.
-const KEYS: [(&str, &[&str]); 6] = [
+const KEYS: [(&str, &[&str]); 7] = [
     ("reps", &["epsilon", "covariance_floor"]),
     (
         "empowered",
@@ -136,6 +136,7 @@ const KEYS: [(&str, &[&str]); 6] = [
             "matching",
             "nu_bound",
             "covariance_floor",
+            "outcome_groups",
         ],
     ),
     ("more", &["epsilon", "gamma", "h0", "pool_size"]),
@@ -144,6 +145,17 @@ const KEYS: [(&str, &[&str]); 6] = [
     (
         "contextual-empowered",
         &["epsilon", "beta", "quadrature", "nu_bound"],
+    ),
+    (
+        "mixture-empowered",
+        &[
+            "epsilon",
+            "beta",
+            "components",
+            "adaptation",
+            "quadrature",
+            "outcome_groups",
+        ],
     ),
 ];
 
