@@ -4,7 +4,9 @@
 //! - `empowered reproduce table-tennis` reproduces its section 5.2;
 //! - `empowered reproduce contextual` runs contextual REPS against contextual Empowered
 //!   Skills;
-//! - `empowered reproduce all` runs all three and writes a self-contained `report.html`;
+//! - `empowered reproduce mixture` runs mixture Empowered Skills on the four-goal arm and
+//!   the inverse diversity term on table tennis;
+//! - `empowered reproduce all` runs all of them and writes a self-contained `report.html`;
 //! - `empowered run experiment.toml` runs an experiment described in TOML (plain or
 //!   contextual task);
 //! - `empowered update batch.json` performs one offline update (JSON in, JSON out).
@@ -185,7 +187,7 @@ enum Which {
     /// Section 5.2: robot table tennis, landing-point and impact-speed experiments
     /// (Table 5.2, Figures 5.4–5.9).
     TableTennis(ReproduceArgs),
-    /// Every experiment of chapter 5 and the contextual experiment, each in its own
+    /// Every experiment of chapter 5, the contextual and the mixture experiments, each in its own
     /// folder, and a self-contained `report.html` (claims, tables, figures, settings)
     /// beside them.
     All(ReproduceArgs),
@@ -196,6 +198,9 @@ enum Which {
     /// Skills, a skill library with a uniform pick, EXP3.S and the minimax strategy
     /// (docs/opponent.md); `--no-baselines` does not apply.
     Opponent(ReproduceArgs),
+    /// REPS, Empowered Skills and mixture Empowered Skills on the four-goal arm
+    /// (docs/reproductions/mixture.md); `--no-baselines` does not apply.
+    Mixture(ReproduceArgs),
 }
 
 #[derive(Args)]
@@ -392,6 +397,13 @@ fn run() -> Result<()> {
                         &run_contextual_experiment(&cfg, &task, &out, &opts)?.summaries,
                     );
                 }
+                "four-goal-arm" => {
+                    let task = empowered_tasks::FourGoalArm::new(
+                        cfg.task.options_as().context(options("four-goal-arm"))?,
+                    )?;
+                    let r = reproduce::mixture::run_arm_experiment(&cfg, &task, &out, &opts)?;
+                    print_summary(&r.summaries);
+                }
                 other => bail!("task {other:?} is not available in `run`"),
             }
             println!("results in {}", out.display());
@@ -439,6 +451,12 @@ fn run() -> Result<()> {
                 let opts = args.options("results/opponent")?;
                 let start = std::time::Instant::now();
                 let report = reproduce::opponent::reproduce(&opts)?;
+                print_report(&report, start);
+            }
+            Which::Mixture(args) => {
+                let opts = args.options("results/mixture")?;
+                let start = std::time::Instant::now();
+                let report = reproduce::mixture::reproduce(&opts)?;
                 print_report(&report, start);
             }
         },

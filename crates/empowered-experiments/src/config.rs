@@ -124,7 +124,7 @@ pub struct SettingSpec {
 }
 
 /// The keys each algorithm takes, for the error on a key of another algorithm.
-const KEYS: [(&str, &[&str]); 6] = [
+const KEYS: [(&str, &[&str]); 7] = [
     ("reps", &["epsilon", "covariance_floor"]),
     (
         "empowered",
@@ -138,6 +138,7 @@ const KEYS: [(&str, &[&str]); 6] = [
             "matching",
             "nu_bound",
             "covariance_floor",
+            "outcome_groups",
         ],
     ),
     ("more", &["epsilon", "gamma", "h0", "pool_size"]),
@@ -152,6 +153,17 @@ const KEYS: [(&str, &[&str]); 6] = [
             "target_outcome_std",
             "quadrature",
             "nu_bound",
+        ],
+    ),
+    (
+        "mixture-empowered",
+        &[
+            "epsilon",
+            "beta",
+            "components",
+            "adaptation",
+            "quadrature",
+            "outcome_groups",
         ],
     ),
 ];
@@ -238,12 +250,14 @@ impl SettingSpec {
     }
 }
 
-/// The task names this build knows: two plain tasks, then two contextual ones.
-pub const TASKS: [&str; 4] = [
+/// The task names this build knows: two plain tasks, then two contextual ones, then
+/// the four-goal arm of the mixture reproduction.
+pub const TASKS: [&str; 5] = [
     "reaching",
     "table-tennis",
     "contextual-reaching",
     "contextual-table-tennis",
+    "four-goal-arm",
 ];
 
 /// Whether a task name (one of [`TASKS`]) is a contextual task.

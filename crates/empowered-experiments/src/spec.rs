@@ -11,6 +11,7 @@ use empowered::contextual::{
     ContextualEmpoweredConfig, ContextualEmpoweredSkills, ContextualReps, ContextualRepsConfig,
     ContextualSearchAlgorithm, LinearGaussianPolicy,
 };
+use empowered::mixture::{Adaptation, MixtureConfig, MixtureEmpoweredSkills};
 use empowered::{
     Batch, BoxRegion, Budget, CmaEs, CmaEsConfig, CovarianceFloor, EmpoweredConfig,
     EmpoweredSkills, Error as AlgError, FeatureConfig, Gaussian, Matching, More, MoreConfig,
@@ -45,6 +46,8 @@ pub enum AlgorithmSpec {
     ContextualReps(ContextualRepsSpec),
     /// Contextual Empowered Skills (a contextual task).
     ContextualEmpowered(ContextualEmpoweredSpec),
+    /// Mixture Empowered Skills (a plain task; run by `empowered reproduce mixture`).
+    MixtureEmpowered(MixtureSpec),
 }
 
 /// Options of REPS.
@@ -93,6 +96,10 @@ pub struct EmpoweredSpec {
     /// The weighted fit's covariance floor (default as for REPS).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub covariance_floor: Option<CovarianceFloor>,
+    /// Outcome groups with signed β (`empowered::outcome::OutcomeGroups`); set, they
+    /// replace `beta` (`docs/mixture.md`, "The inverse term").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outcome_groups: Option<empowered::outcome::OutcomeGroups>,
 }
 
 impl EmpoweredSpec {
@@ -108,6 +115,7 @@ impl EmpoweredSpec {
             matching: None,
             nu_bound: None,
             covariance_floor: None,
+            outcome_groups: None,
         }
     }
 }
@@ -172,6 +180,29 @@ pub struct ContextualEmpoweredSpec {
     pub nu_bound: Option<f64>,
 }
 
+/// Options of mixture Empowered Skills (`empowered::mixture`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MixtureSpec {
+    /// KL bound ε; defaults to the experiment's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub epsilon: Option<f64>,
+    /// Outcome-entropy weight β (required).
+    pub beta: f64,
+    /// Components K₀ at the start (default 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub components: Option<usize>,
+    /// The add/delete rules (default `empowered::mixture::Adaptation::default()`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub adaptation: Option<Adaptation>,
+    /// Outcome groups with signed β, as for Empowered Skills.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outcome_groups: Option<empowered::outcome::OutcomeGroups>,
+    /// Quadrature of the outcome integral.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub quadrature: Option<QuadratureConfig>,
+}
+
 /// What a setting takes from its experiment.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Defaults {
@@ -194,6 +225,7 @@ pub enum AlgorithmConfig {
     Cmaes(CmaEsConfig),
     ContextualReps(ContextualRepsConfig),
     ContextualEmpowered(ContextualEmpoweredConfig),
+    MixtureEmpowered(MixtureConfig),
 }
 
 impl AlgorithmConfig {
@@ -206,6 +238,7 @@ impl AlgorithmConfig {
             AlgorithmConfig::Cmaes(c) => c.validate(),
             AlgorithmConfig::ContextualReps(c) => c.validate(),
             AlgorithmConfig::ContextualEmpowered(c) => c.validate(),
+            AlgorithmConfig::MixtureEmpowered(c) => c.validate(),
         }
     }
 }
@@ -238,6 +271,8 @@ pub enum Algorithm {
     Episodic(Box<dyn SearchAlgorithm>),
     /// For a contextual task.
     Contextual(Box<dyn ContextualSearchAlgorithm>),
+    /// Mixture Empowered Skills, for a plain task.
+    Mixture(Box<MixtureEmpoweredSkills>),
 }
 
 impl std::fmt::Debug for Algorithm {
@@ -245,6 +280,7 @@ impl std::fmt::Debug for Algorithm {
         match self {
             Algorithm::Episodic(a) => write!(f, "Episodic({})", a.name()),
             Algorithm::Contextual(_) => write!(f, "Contextual"),
+            Algorithm::Mixture(_) => write!(f, "Mixture"),
         }
     }
 }
@@ -267,6 +303,7 @@ impl AlgorithmSpec {
             AlgorithmSpec::Cmaes(_) => "cmaes",
             AlgorithmSpec::ContextualReps(_) => "contextual-reps",
             AlgorithmSpec::ContextualEmpowered(_) => "contextual-empowered",
+            AlgorithmSpec::MixtureEmpowered(_) => "mixture-empowered",
         }
     }
 
@@ -276,7 +313,10 @@ impl AlgorithmSpec {
             AlgorithmSpec::Reps(_) => "REPS".into(),
             AlgorithmSpec::Empowered(s) => {
                 target_label(s.target_outcome_entropy, s.target_outcome_std.as_deref())
-                    .unwrap_or_else(|| format!("β={}", s.beta))
+                    .unwrap_or_else(|| match &s.outcome_groups {
+                        None => format!("β={}", s.beta),
+                        Some(g) => format!("β={:?} on {:?}", g.betas, g.groups),
+                    })
             }
             AlgorithmSpec::More(_) => "MORE".into(),
             AlgorithmSpec::Cmaes(_) => "CMA-ES".into(),
@@ -286,6 +326,9 @@ impl AlgorithmSpec {
                 target_label(s.target_outcome_entropy, s.target_outcome_std.as_deref())
                     .unwrap_or_else(|| format!("β={}", s.beta))
             ),
+            AlgorithmSpec::MixtureEmpowered(s) => {
+                format!("mES K₀={} β={}", s.components.unwrap_or(1), s.beta)
+            }
         }
     }
 
@@ -307,6 +350,7 @@ impl AlgorithmSpec {
         match self {
             AlgorithmSpec::Empowered(s) => Some(s.beta),
             AlgorithmSpec::ContextualEmpowered(s) => Some(s.beta),
+            AlgorithmSpec::MixtureEmpowered(s) => Some(s.beta),
             _ => None,
         }
     }
@@ -337,6 +381,7 @@ impl AlgorithmSpec {
                     covariance_floor: s.covariance_floor.unwrap_or_default(),
                     nu_bound: s.nu_bound.unwrap_or(base.nu_bound),
                     budget: d.budget,
+                    outcome_groups: s.outcome_groups.clone(),
                     ..base
                 })
             }
@@ -376,6 +421,24 @@ impl AlgorithmSpec {
                     quadrature: s.quadrature.unwrap_or(base.quadrature),
                     nu_bound: s.nu_bound.unwrap_or(base.nu_bound),
                     ..base
+                })
+            }
+            AlgorithmSpec::MixtureEmpowered(s) => {
+                let base = MixtureConfig::default();
+                AlgorithmConfig::MixtureEmpowered(MixtureConfig {
+                    empowered: EmpoweredConfig {
+                        epsilon: eps(s.epsilon),
+                        beta: s.beta,
+                        population_size: d.samples,
+                        seed,
+                        quadrature: s.quadrature.unwrap_or_default(),
+                        budget: d.budget,
+                        outcome_groups: s.outcome_groups.clone(),
+                        ..base.empowered
+                    },
+                    components: s.components.unwrap_or(base.components),
+                    adaptation: s.adaptation.unwrap_or(base.adaptation),
+                    bound_fit: base.bound_fit,
                 })
             }
         }
@@ -429,6 +492,13 @@ impl AlgorithmSpec {
             }
             (AlgorithmConfig::ContextualEmpowered(c), Start::Contextual { policy, region }) => {
                 Algorithm::Contextual(Box::new(ContextualEmpoweredSkills::new(policy, region, c)?))
+            }
+            (AlgorithmConfig::MixtureEmpowered(c), Start::Episodic { mean, std, region }) => {
+                Algorithm::Mixture(Box::new(MixtureEmpoweredSkills::new(
+                    initial(mean, &std)?,
+                    OutcomeSpace::Continuous(region),
+                    c,
+                )?))
             }
             (_, Start::Episodic { .. }) => return mismatch("a contextual task"),
             (_, Start::Contextual { .. }) => return mismatch("a plain (not contextual) task"),

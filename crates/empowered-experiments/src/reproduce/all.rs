@@ -22,7 +22,7 @@ pub struct Part {
 }
 
 /// The parts of chapter 5, section 5.1 (reaching) and section 5.2 (table tennis, both
-/// experiments), with the thesis's settings, and the contextual and opponent experiments
+/// experiments), with the thesis's settings, and the contextual, opponent and mixture experiments
 /// beyond it.
 pub fn chapter_parts() -> Vec<Part> {
     vec![
@@ -45,6 +45,11 @@ pub fn chapter_parts() -> Vec<Part> {
             title: "Beyond the thesis: skills against an opponent".into(),
             folder: "opponent".into(),
             run: Box::new(super::opponent::reproduce),
+        },
+        Part {
+            title: "Beyond the thesis: mixture Empowered Skills on the four-goal arm".into(),
+            folder: "mixture".into(),
+            run: Box::new(super::mixture::reproduce),
         },
     ]
 }

@@ -6,7 +6,9 @@ use crate::budget::{grid_nodes, Budget, Cost, CostModel};
 use crate::dual::{REFINED_HESSIAN_NODES, REFINED_ITERATION_FACTOR};
 use crate::error::Error;
 use crate::gaussian::CovarianceFloor;
-use crate::outcome::{refined_axis_len, OutcomeSpace, QuadratureConfig, RbfFeatures};
+use crate::outcome::{
+    refined_axis_len, OutcomeGroups, OutcomeSpace, QuadratureConfig, RbfFeatures,
+};
 use crate::reps::{check_beta, check_epsilon, check_population};
 
 use super::target::{check_target_for_space, resolve_target, TargetSearch};
@@ -116,6 +118,11 @@ pub struct EmpoweredConfig {
     pub covariance_floor: CovarianceFloor,
     /// Memory and work limits, checked before an update allocates.
     pub budget: Budget,
+    /// Outcome groups with signed β (the inverse diversity term,
+    /// [`OutcomeGroups`]); when set, they replace `beta`: the group with β > 0 is the
+    /// entropy term, the groups with β < 0 enter as their tangent lower bound.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outcome_groups: Option<OutcomeGroups>,
 }
 
 impl Default for EmpoweredConfig {
@@ -135,11 +142,21 @@ impl Default for EmpoweredConfig {
             max_iterations: 100,
             covariance_floor: CovarianceFloor::default(),
             budget: Budget::default(),
+            outcome_groups: None,
         }
     }
 }
 
 impl EmpoweredConfig {
+    /// The outcome space the dual integrates over: with outcome groups, that of the group
+    /// with β > 0.
+    pub fn dual_space(&self, space: &OutcomeSpace) -> Result<OutcomeSpace, Error> {
+        match &self.outcome_groups {
+            None => Ok(space.clone()),
+            Some(g) => g.spreading_space(space),
+        }
+    }
+
     /// Checks every field's range.
     pub fn validate(&self) -> Result<(), Error> {
         check_epsilon(self.epsilon)?;
@@ -190,6 +207,11 @@ impl EmpoweredConfig {
         if self.max_iterations == 0 {
             return Err(Error::param("max_iterations", 0.0, "must be at least 1"));
         }
+        if let Some(g) = &self.outcome_groups {
+            // Against the outcome dimension when the space is known (update and new).
+            let largest = g.groups.iter().flatten().max().map_or(0, |c| c + 1);
+            g.validate(largest)?;
+        }
         self.budget.validate()
     }
 }
@@ -225,11 +247,14 @@ impl CostModel for EmpoweredConfig {
     /// after the other on the same matrices, so the memory is the same and the budget
     /// bounds each solve's work.
     fn update_cost(&self, space: &OutcomeSpace, n: usize, d: usize) -> Result<Cost, Error> {
-        plain_update_cost(space, self, n, d)
+        plain_update_cost(&self.dual_space(space)?, self, n, d)
     }
 
     fn describe(&self, space: &OutcomeSpace, n: usize, d: usize) -> String {
-        plain_describe(space, self, n, d)
+        match self.dual_space(space) {
+            Ok(s) => plain_describe(&s, self, n, d),
+            Err(_) => plain_describe(space, self, n, d),
+        }
     }
 }
 
