@@ -27,8 +27,8 @@ fn tiny_opponent_reproduction_writes_everything_and_resumes() {
     let mut config = experiment_config(&opts);
     config.samples = 8;
     config.final_samples = 8;
-    // REPS and three β; the baselines are never part of it.
-    assert_eq!(config.settings.len(), 4);
+    // REPS, three β and three target spreads; the baselines are never part of it.
+    assert_eq!(config.settings.len(), 7);
     let report = reproduce_with(&config, &opts).unwrap();
     let table = std::fs::read_to_string(out.join("table_opponent.md")).unwrap();
     assert_eq!(table, report.table);
@@ -43,7 +43,7 @@ fn tiny_opponent_reproduction_writes_everything_and_resumes() {
         assert!(table.contains(needle), "table lacks {needle:?}:\n{table}");
     }
     let library = SkillLibrary::load(&out.join("skills.json")).unwrap();
-    assert_eq!(library.skills.len(), 4);
+    assert_eq!(library.skills.len(), 7);
     assert!(library.skills[0].provenance.contains("trial 1"));
     assert_eq!(library.skills[0].distribution.dim(), 18);
     assert!(out.join("skills-trial-2.json").exists());
@@ -71,7 +71,7 @@ fn tiny_opponent_reproduction_writes_everything_and_resumes() {
     );
     // Resumed from the stored trials, the matches are played again and agree.
     let again = reproduce_with(&config, &options(out.clone(), true)).unwrap();
-    assert_eq!(again.resumed, 8);
+    assert_eq!(again.resumed, 14);
     assert_eq!(again.table, table);
 }
 

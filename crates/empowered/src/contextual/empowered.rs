@@ -746,6 +746,9 @@ struct ContextualEmpoweredState {
     config: ContextualEmpoweredConfig,
     region: BoxRegion,
     core: CoreState,
+    /// The diversity target's last β, the next search's start (absent without a target).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    last_beta: Option<f64>,
 }
 
 /// Serialises the whole state but `last_features`; fails for a user-supplied feature map.
@@ -762,6 +765,7 @@ impl Serialize for ContextualEmpoweredSkills {
             config: self.config.clone(),
             region: self.region.clone(),
             core,
+            last_beta: self.last_beta,
         }
         .serialize(s)
     }
@@ -782,6 +786,7 @@ impl<'de> Deserialize<'de> for ContextualEmpoweredSkills {
                 value_features,
                 iteration,
                 last_features: None,
+                last_beta: state.last_beta,
             })
         };
         restore().map_err(serde::de::Error::custom)
