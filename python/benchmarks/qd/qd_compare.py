@@ -143,17 +143,19 @@ def figures(problem, results, stem: Path) -> None:
     n = len(results)
     fig, axes = plt.subplots(1, n, figsize=(2.6 * n, 2.9), squeeze=False)
     sets = [elites(problem, r) for r in results]
-    lo = min(float(np.min(rw)) for rw, _ in sets if len(rw))
-    hi = max(float(np.max(rw)) for rw, _ in sets if len(rw))
+    # Colour: a reward's percentile among all elites of the comparison, since the rewards
+    # span orders of magnitude (reaching: −4·10⁶ to −10³).
+    pooled = np.sort(np.concatenate([rw for rw, _ in sets]))
     for ax, result, (rw, out) in zip(axes[0], results, sets):
-        sc = ax.scatter(out[:, 0], out[:, 1], c=rw, s=4, marker="s", vmin=lo, vmax=hi,
+        pct = 100.0 * np.searchsorted(pooled, rw, side="right") / max(len(pooled), 1)
+        sc = ax.scatter(out[:, 0], out[:, 1], c=pct, s=4, marker="s", vmin=0, vmax=100,
                         cmap="viridis")
         ax.set_xlim(problem.lower[0], problem.upper[0])
         ax.set_ylim(problem.lower[1], problem.upper[1])
         ax.set_title(f"{LABELS[result.method]}\n{len(rw)} cells", fontsize=8)
         ax.tick_params(labelsize=6)
-    fig.colorbar(sc, ax=axes[0].tolist(), shrink=0.8, label="reward")
-    fig.suptitle(f"{problem.name}: elites in the 50 × 50 outcome grid", fontsize=9)
+    fig.colorbar(sc, ax=axes[0].tolist(), shrink=0.8, label="reward percentile")
+    fig.suptitle(f"{problem.name}: elites in the 50 × 50 outcome grid", fontsize=9, y=1.08)
     fig.savefig(f"{stem}_archives.png", dpi=130, bbox_inches="tight")
     plt.close(fig)
 

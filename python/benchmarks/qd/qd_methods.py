@@ -26,7 +26,7 @@ import numpy as np
 
 import empowered as em
 
-from qd_tasks import Problem
+from qd_tasks import Problem, inside
 
 FINAL_SAMPLES = 200
 CELLS = (50, 50)
@@ -51,16 +51,19 @@ class Passive:
     """A 50 × 50 grid over the outcome box that only counts the cells ever reached."""
 
     def __init__(self, problem: Problem):
+        self.problem = problem
         self.lower, self.upper = problem.lower, problem.upper
         self.filled = np.zeros(CELLS, dtype=bool)
         self.curve: List[tuple] = []
         self.rollouts = 0
 
     def add(self, outcomes: np.ndarray) -> None:
+        # Cells of the box only (no failed rollout's stand-in on its boundary), as scored.
+        self.rollouts += len(outcomes)
+        outcomes = outcomes[inside(self.problem, outcomes)]
         frac = (outcomes - self.lower) / (self.upper - self.lower)
         idx = np.clip((frac * np.array(CELLS)).astype(int), 0, np.array(CELLS) - 1)
         self.filled[idx[:, 0], idx[:, 1]] = True
-        self.rollouts += len(outcomes)
         self.curve.append((self.rollouts, float(self.filled.mean())))
 
 
@@ -143,8 +146,9 @@ def run_pyribs(kind: str, problem: Problem, budget: int, seed: int, offset: floa
     for it in range(iterations):
         z = scheduler.ask()
         rewards, outcomes = problem.evaluate(_theta(problem, z), seed, it)
-        # A failed rollout's reward is finite by the tasks' contract; pyribs needs finite
-        # measures inside or outside the box (outside is dropped by the archive).
+        # pyribs sees the task as ours do: a failed return keeps its low reward and its
+        # stand-in outcome on the box's edge (pyribs would clip one outside into an edge
+        # cell); the scoring leaves both out.
         scheduler.tell(rewards, outcomes)
         passive.add(outcomes)
     final = result_archive if result_archive is not None else archive

@@ -26,7 +26,7 @@ import numpy as np
 import empowered as em
 
 from qd_methods import CELLS, Result
-from qd_tasks import Problem
+from qd_tasks import Problem, inside
 
 MARGINS = (0.01, 0.1)
 MIN_GOOD = 5
@@ -48,17 +48,6 @@ def elites(problem: Problem, result: Result):
     return np.asarray(data["objective"], dtype=float), np.asarray(
         data["measures"], dtype=float
     ).reshape(-1, 2)
-
-
-def inside(problem: Problem, outcomes: np.ndarray) -> np.ndarray:
-    """Rows strictly inside the outcome box. pyribs clips measures outside its ranges into
-    the edge cells; here they are left out, and so are outcomes exactly on the boundary:
-    that is where the tasks clamp the stand-in outcome of a failed rollout (a missed ball
-    lands at y = 0), which is no solution."""
-    o = np.asarray(outcomes, dtype=float)
-    return np.all(np.isfinite(o), axis=1) & np.all(
-        (o > problem.lower) & (o < problem.upper), axis=1
-    )
 
 
 def score(problem: Problem, results: List[Result], r0: float) -> List[Dict]:

@@ -132,4 +132,15 @@ def arm() -> Problem:
     )
 
 
+def inside(problem: Problem, outcomes: np.ndarray) -> np.ndarray:
+    """Rows strictly inside the outcome box. pyribs clips measures outside its ranges into
+    the edge cells; the comparison leaves them out, and outcomes exactly on the boundary
+    too: that is where the tasks clamp the stand-in outcome of a failed rollout (a missed
+    ball lands at y = 0), which is no solution."""
+    o = np.asarray(outcomes, dtype=float)
+    return np.all(np.isfinite(o), axis=1) & np.all(
+        (o > problem.lower) & (o < problem.upper), axis=1
+    )
+
+
 PROBLEMS = {"reaching": reaching, "table-tennis": table_tennis, "arm": arm}
