@@ -20,7 +20,10 @@ CONFIG_DOCS = {
     },
     'ContextualEmpoweredConfig': {
         'epsilon': ('f64', 'KL bound ε on the joint (> 0).'),
-        'beta': ('f64', 'Weight β (≥ 0) of the expected conditional outcome entropy, in reward units.'),
+        'beta': ('f64', "Weight β (≥ 0) of the expected conditional outcome entropy, in reward units. With a diversity target it is only the first update's starting guess."),
+        'target_outcome_entropy': ('Option<f64>', "A diversity target in nats on E_c[H(O | c)] of the reweighted batch (measured as `conditional_outcome_entropy`); β becomes the constraint's multiplier. Excludes `target_outcome_std`."),
+        'target_outcome_std': ('Option<Vec<f64>>', 'The same target as one spread σ_j per outcome dimension within a context, in outcome units, converted to Σ_j ln(σ_j·√(2πe)).'),
+        'target_search': ('TargetSearch', 'The per-update search for β under a target.'),
         'seed': ('u64', 'Seed of the sampling and centre-drawing streams.'),
         'features': ('JointFeatureConfig', 'Joint features.'),
         'quadrature': ('QuadratureConfig', "Quadrature of each context's outcome integral (default 32 points per dimension: there are N integrals, one per context of the batch)."),
@@ -47,7 +50,10 @@ CONFIG_DOCS = {
     },
     'EmpoweredConfig': {
         'epsilon': ('f64', 'KL bound ε (> 0).'),
-        'beta': ('f64', 'Outcome-entropy weight β (≥ 0), in reward units. β = 0 is exactly REPS.'),
+        'beta': ('f64', "Outcome-entropy weight β (≥ 0), in reward units. β = 0 is exactly REPS. With a diversity target (`target_outcome_entropy` or `target_outcome_std`) β is found in every update, and this value is only the first update's starting guess."),
+        'target_outcome_entropy': ('Option<f64>', "A diversity target in nats: every update maximises the reward subject to the reweighted outcomes' entropy being at least this, with β as the constraint's multiplier (see `crate::empowered::target`). Excludes `target_outcome_std`."),
+        'target_outcome_std': ('Option<Vec<f64>>', 'A diversity target as one spread σ_j per outcome dimension, in outcome units, converted to the entropy Σ_j ln(σ_j·√(2πe)) of a Gaussian with those spreads. Continuous outcomes only; excludes `target_outcome_entropy`.'),
+        'target_search': ('TargetSearch', 'The per-update search for β under a target.'),
         'population_size': ('usize', 'Samples per iteration N (≥ 2).'),
         'seed': ('u64', 'Seed of the sampling and centre-drawing streams.'),
         'features': ('FeatureConfig', 'RBF features.'),
@@ -57,6 +63,7 @@ CONFIG_DOCS = {
         'max_iterations': ('usize', 'Dual-solver iteration limit.'),
         'covariance_floor': ('CovarianceFloor', 'Covariance floor of the fit.'),
         'budget': ('Budget', 'Memory and work limits, checked before an update allocates.'),
+        'outcome_groups': ('Option<OutcomeGroups>', 'Outcome groups with signed β (the inverse diversity term, `OutcomeGroups`); when set, they replace `beta`: the group with β > 0 is the entropy term, the groups with β < 0 enter as their tangent lower bound.'),
     },
     'FeatureConfig': {
         'count': ('usize', "Number of centres k drawn from the iteration's outcomes (default 20, thesis 4.2.2)."),
@@ -89,6 +96,10 @@ CONFIG_DOCS = {
         'population_size': ('Option<usize>', 'Samples per iteration (`None`: automatic).'),
         'seed': ('u64', 'Seed of the sample streams.'),
     },
+    'OutcomeGroups': {
+        'groups': ('Vec<Vec<usize>>', 'The outcome coordinates of every group (disjoint, each non-empty).'),
+        'betas': ('Vec<f64>', 'The β of every group: > 0 spreads it, < 0 concentrates it.'),
+    },
     'QuadratureConfig': {
         'grid_points_per_dim': ('usize', 'Midpoint-grid resolution per dimension, used for d ≤ 3 (default 64).'),
         'sobol_points': ('usize', 'Number of scrambled Sobol points for d > 3 (default 8192).'),
@@ -102,5 +113,11 @@ CONFIG_DOCS = {
         'seed': ('u64', 'Seed of the sampling streams.'),
         'max_iterations': ('usize', 'Dual-solver iteration limit.'),
         'covariance_floor': ('CovarianceFloor', 'How the fitted covariance is kept positive definite.'),
+    },
+    'TargetSearch': {
+        'tolerance': ('f64', 'An update whose reweighted outcome entropy is within this many nats of the target ends the search (default 0.05).'),
+        'max_evaluations': ('usize', 'Fixed-β solves per update at most, the β = 0 (REPS) solve not counted (default 16).'),
+        'max_beta_standardised': ('f64', 'The largest β tried, in units of the batch\'s reward standard deviation (β\' = β/std(r), default 1000: the rewards then weigh a thousandth of the outcome term). A target still out of reach there is "not reached" in that update.'),
+        'min_beta_standardised': ('f64', 'The smallest β > 0 tried, in the same units (default 1e-6); below it β is 0.'),
     },
 }
