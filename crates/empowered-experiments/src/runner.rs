@@ -204,13 +204,15 @@ pub fn build_algorithm<T: Task>(
     }
 }
 
-struct Evaluated {
-    rewards: Vec<f64>,
-    outcomes: Vec<Vec<f64>>,
-    failures: BTreeMap<String, usize>,
+/// Rewards, outcomes and failure counts of a batch.
+pub(crate) struct Evaluated {
+    pub(crate) rewards: Vec<f64>,
+    pub(crate) outcomes: Vec<Vec<f64>>,
+    pub(crate) failures: BTreeMap<String, usize>,
 }
 
-fn evaluate<T: Task>(
+/// Rollouts of a batch, sample i on the stream `(seed, ROLLOUT, iteration, i)`.
+pub(crate) fn evaluate<T: Task>(
     task: &T,
     thetas: &[Vec<f64>],
     seed: u64,

@@ -153,39 +153,6 @@ pub fn run_arm_experiment(
     })
 }
 
-/// Rewards, outcomes and failure counts of a batch.
-type Evaluated = (Vec<f64>, Vec<Vec<f64>>, BTreeMap<String, usize>);
-
-/// Rewards, outcomes and failures of a batch; sample i on the stream
-/// `(seed, ROLLOUT, iteration, i)`, as the runner's trials.
-fn evaluate(
-    task: &FourGoalArm,
-    thetas: &[Vec<f64>],
-    seed: u64,
-    iteration: usize,
-) -> Result<Evaluated, ExperimentError> {
-    let rollouts: Vec<_> = thetas
-        .par_iter()
-        .enumerate()
-        .map(|(i, t)| {
-            task.rollout(
-                t,
-                derive_seed(seed, &[domain::ROLLOUT, iteration as u64, i as u64]),
-            )
-        })
-        .collect();
-    let (mut r, mut o, mut f) = (Vec::new(), Vec::new(), BTreeMap::new());
-    for x in rollouts {
-        let x = x?;
-        if let Some(reason) = x.failure {
-            *f.entry(reason).or_insert(0) += 1;
-        }
-        r.push(x.reward);
-        o.push(x.outcome);
-    }
-    Ok((r, o, f))
-}
-
 /// One trial of mixture Empowered Skills, seeded as the runner seeds its trials.
 fn run_mixture_trial(
     task: &FourGoalArm,
@@ -214,7 +181,11 @@ fn run_mixture_trial(
     let mut updates = Vec::with_capacity(config.iterations);
     for it in 0..config.iterations {
         let thetas = alg.ask();
-        let (rewards, outcomes, failures) = evaluate(task, &thetas, seed, it)?;
+        let crate::runner::Evaluated {
+            rewards,
+            outcomes,
+            failures,
+        } = crate::runner::evaluate(task, &thetas, seed, it)?;
         let rec = IterationRecord::of_batch(
             it,
             alg.distribution().joint_entropy(),
