@@ -57,6 +57,10 @@ fn win_rate_figure(r: &OpponentResults, stem: PathBuf) -> Result<PathBuf, Experi
                         .unzip();
                     let mut s = CurveSeries::new(label.clone(), mean).with_std(std);
                     s.x = x;
+                    // The palette has nine colours; the tenth row would repeat the first.
+                    if label == "library, minimax" {
+                        s.color = Some(Rgb(20, 20, 20));
+                    }
                     s
                 })
                 .collect();
