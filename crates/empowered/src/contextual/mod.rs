@@ -33,6 +33,7 @@
 //! assert!((mean[0] - 0.5).abs() < 0.2 && (mean[1] + 0.5).abs() < 0.2);
 //! ```
 
+mod config;
 pub mod dual;
 pub mod empowered;
 mod features;
