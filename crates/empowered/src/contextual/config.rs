@@ -30,7 +30,7 @@ pub struct ContextualEmpoweredConfig {
     /// a diversity target it is only the first update's starting guess.
     pub beta: f64,
     /// A diversity target in nats on E_c\[H(O | c)\] of the reweighted batch (measured as
-    /// [`conditional_outcome_entropy`]); β becomes the constraint's multiplier.
+    /// [`conditional_outcome_entropy`](super::target::conditional_outcome_entropy)); β becomes the constraint's multiplier.
     /// Excludes `target_outcome_std`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub target_outcome_entropy: Option<f64>,
