@@ -23,6 +23,7 @@ ROOTS = [
     "MoreConfig",
     "CmaEsConfig",
     "EmpoweredConfig",
+    "MixtureConfig",
     "ContextualRepsConfig",
     "ContextualEmpoweredConfig",
 ]

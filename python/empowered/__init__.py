@@ -2,7 +2,8 @@
 
 Diversity-seeking episodic policy search after *Empowered Skills* (A. Gabriel, 2017):
 Gaussian search distributions, episodic REPS, Empowered Skills with continuous or finite
-outcomes, MORE and CMA-ES, each behind ``ask()`` / ``tell()``. The episodic algorithms
+outcomes, mixture Empowered Skills (a Gaussian-mixture search distribution), MORE and
+CMA-ES, each behind ``ask()`` / ``tell()``. The episodic algorithms
 share the base class :class:`SearchAlgorithm`, the contextual ones (``ask(contexts)``)
 :class:`ContextualSearchAlgorithm`, so ``isinstance`` tells the two families apart.
 
@@ -39,11 +40,21 @@ from ._search import (
     SearchAlgorithm,
     default_population_size,
 )
+from ._core import GaussianMixture, MixtureReport
+from ._mixture import MixtureEmpoweredSkills
 from .logger import Logger
 from . import metrics, tasks
 
 # The public algorithm classes, for the tests and tools that iterate over them.
-ALGORITHMS = (Reps, More, CmaEs, EmpoweredSkills, ContextualReps, ContextualEmpoweredSkills)
+ALGORITHMS = (
+    Reps,
+    More,
+    CmaEs,
+    EmpoweredSkills,
+    MixtureEmpoweredSkills,
+    ContextualReps,
+    ContextualEmpoweredSkills,
+)
 
 __all__ = [
     "ALGORITHMS",
@@ -53,7 +64,10 @@ __all__ = [
     "ContextualSearchAlgorithm",
     "EmpoweredSkills",
     "Gaussian",
+    "GaussianMixture",
     "Logger",
+    "MixtureEmpoweredSkills",
+    "MixtureReport",
     "More",
     "Reps",
     "Result",

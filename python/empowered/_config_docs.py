@@ -5,6 +5,15 @@ CONFIG_DOCS[struct][field] = (Rust type, first paragraph of the field's doc).
 """
 
 CONFIG_DOCS = {
+    'Adaptation': {
+        'enabled': ('bool', 'Whether components are added and deleted at all (default true). Off, a component is only removed when the update gives it weight exactly 0.'),
+        'max_components': ('usize', 'The most components the mixture may have (default 6).'),
+        'delete_below': ('f64', 'A component whose fitted weight falls below this is deleted (default 0.02). Its deletion moves the mixture by KL ≤ −ln(1 − w) < 0.0203 nats.'),
+        'add_threshold': ('f64', "A component is added where the new mixture explains an up-weighted sample worse than the weights ask for by more than this many nats (default 2, a factor 7.4; see `Adaptation`'s rule in `docs/mixture.md`)."),
+        'add_kl': ('f64', 'The KL bound of an add step: the added weight δ satisfies δ·min_k [KL(g ‖ N_k) − ln w_k] ≤ `add_kl` (default 0.5, the default ε).'),
+        'add_weight': ('f64', 'The largest weight an added component gets (default 0.2).'),
+        'add_interval': ('usize', 'At least this many updates between two adds (default 5), so that a new component is fitted a few times before the rule looks again.'),
+    },
     'Budget': {
         'max_memory_bytes': ('f64', 'Largest estimated allocation, in bytes.'),
         'max_work_flops': ('f64', 'Largest estimated number of floating-point operations.'),
@@ -86,6 +95,12 @@ CONFIG_DOCS = {
         'context_centers': ('Vec<Vec<f64>>', 'Context centres z_l.'),
         'context_widths': ('Vec<f64>', 'Context widths u_l (in units of `context_scale`).'),
         'context_scale': ('Vec<f64>', 'Per-coordinate context scale s_j.'),
+    },
+    'MixtureConfig': {
+        'empowered': ('EmpoweredConfig', 'The Empowered Skills configuration of the dual over the joint samples.'),
+        'components': ('usize', 'The number of components K₀ the search starts with (default 1).'),
+        'adaptation': ('Adaptation', 'The rules that add and delete components.'),
+        'bound_fit': ('bool', "Whether the fitted joint KL(w' ‖ w) + Σ_k w'_k KL(N'_k ‖ N_k) is held ≤ ε by moving every fitted parameter back toward the old one (default true); off, the fit is the plain weighted ML fit (K = 1: exactly Empowered Skills' fit)."),
     },
     'MoreConfig': {
         'epsilon': ('f64', 'KL bound ε > 0 on KL(π_new ‖ π_old).'),

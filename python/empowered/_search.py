@@ -21,6 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import _core
+from ._groups import signed_groups
 from ._keywords import (
     BETA_GUIDANCE,
     DIVERSITY_TARGET,
@@ -504,6 +505,7 @@ class EmpoweredSkills(SearchAlgorithm):
         _check_count("categories", categories)
         options = _split_options(config, self._EXTRA_STOP)
         config.setdefault("population_size", default_population_size(distribution.dim))
+        signed_groups(config)
         core = _core.EmpoweredSkills(distribution, lower, upper, categories=categories, **config)
         self._setup(core, options)
 

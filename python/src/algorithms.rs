@@ -67,43 +67,13 @@ impl PySearchAlgorithm {
         tell_detached(py, || alg.tell(&batch))
     }
 
-    /// `n` outcomes: (n, m) points of the outcome region, or (n,) category indices (an
-    /// (n, 1) column too) for finite outcomes.
+    /// `n` outcomes of this algorithm's outcome space ([`read_outcomes`]).
     pub(crate) fn read_outcomes(
         &self,
         outcomes: &Bound<'_, PyAny>,
         n: usize,
     ) -> PyResult<Vec<Vec<f64>>> {
-        match self.inner.outcome_space() {
-            Some(OutcomeSpace::Continuous(region)) => {
-                let o = read_rows("outcomes", outcomes, Some(region.dim()))?;
-                if o.len() != n {
-                    return Err(value_error(format!(
-                        "outcomes has {} rows, thetas {n}",
-                        o.len()
-                    )));
-                }
-                Ok(o)
-            }
-            Some(OutcomeSpace::Finite { .. }) => {
-                let a = read_array("outcomes", outcomes)?;
-                let v = a.as_array();
-                let shape = v.shape();
-                let ok = (shape.len() == 1 && shape[0] == n)
-                    || (shape.len() == 2 && shape[0] == n && shape[1] == 1);
-                if !ok {
-                    return Err(value_error(format!(
-                        "outcomes has shape {}, expected ({n},) category indices",
-                        shape_str(shape)
-                    )));
-                }
-                Ok(v.iter().map(|&c| vec![c]).collect())
-            }
-            None => Err(value_error(format!(
-                "{} takes no outcomes",
-                self.inner.name()
-            ))),
-        }
+        read_outcomes(self.inner.outcome_space(), self.inner.name(), outcomes, n)
     }
 
     pub(crate) fn algorithm(&self) -> &dyn Algorithm {
@@ -116,6 +86,44 @@ impl PySearchAlgorithm {
             .as_any()
             .downcast_ref::<T>()
             .ok_or_else(|| runtime_error("the algorithm is not of its class's type"))
+    }
+}
+
+/// `n` outcomes of `space`: (n, m) points of the outcome region, or (n,) category indices
+/// (an (n, 1) column too) for finite outcomes; `algorithm` names the caller of an
+/// algorithm without outcomes (`space` None).
+pub(crate) fn read_outcomes(
+    space: Option<&OutcomeSpace>,
+    algorithm: &str,
+    outcomes: &Bound<'_, PyAny>,
+    n: usize,
+) -> PyResult<Vec<Vec<f64>>> {
+    match space {
+        Some(OutcomeSpace::Continuous(region)) => {
+            let o = read_rows("outcomes", outcomes, Some(region.dim()))?;
+            if o.len() != n {
+                return Err(value_error(format!(
+                    "outcomes has {} rows, thetas {n}",
+                    o.len()
+                )));
+            }
+            Ok(o)
+        }
+        Some(OutcomeSpace::Finite { .. }) => {
+            let a = read_array("outcomes", outcomes)?;
+            let v = a.as_array();
+            let shape = v.shape();
+            let ok = (shape.len() == 1 && shape[0] == n)
+                || (shape.len() == 2 && shape[0] == n && shape[1] == 1);
+            if !ok {
+                return Err(value_error(format!(
+                    "outcomes has shape {}, expected ({n},) category indices",
+                    shape_str(shape)
+                )));
+            }
+            Ok(v.iter().map(|&c| vec![c]).collect())
+        }
+        None => Err(value_error(format!("{algorithm} takes no outcomes"))),
     }
 }
 

@@ -9,7 +9,8 @@
 //! Each family has a real base class that holds its Rust value behind a trait object and
 //! carries the methods the family shares, so that they are written once:
 //! `SearchAlgorithm` (module `algorithms`), `ContextualSearchAlgorithm` (`contextual`) and
-//! `Task` (`tasks`). The subclasses add their constructor, their `tell` signature and
+//! `Task` (`tasks`); `MixtureEmpoweredSkills` (`mixture`), whose distribution is a mixture,
+//! stands alone. The subclasses add their constructor, their `tell` signature and
 //! their own accessors. `convert` holds the numpy, config and pickle glue.
 
 mod algorithms;
@@ -18,6 +19,7 @@ mod contextual;
 mod convert;
 mod gaussian;
 mod metrics;
+mod mixture;
 mod report;
 mod tasks;
 
@@ -30,6 +32,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     for add in [
         algorithms::add_classes,
         contextual::add_classes,
+        mixture::add_classes,
         tasks::add_classes,
     ] {
         add(m)?;

@@ -7,9 +7,11 @@ use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 
 /// What one `tell` did: multipliers, the achieved KL, the solver's status, entropies.
-#[pyclass(module = "empowered._core", name = "UpdateReport", frozen)]
+///
+/// A subclass (`MixtureReport`) adds its own fields and inherits every getter.
+#[pyclass(module = "empowered._core", name = "UpdateReport", frozen, subclass)]
 pub struct UpdateReport {
-    inner: RsReport,
+    pub(crate) inner: RsReport,
 }
 
 /// Runs a Rust `tell` with the GIL released; its error is the caller's bad input.

@@ -17,11 +17,24 @@ def make_all(dist):
             quadrature={"grid_points_per_dim": 16},
         ),
         "empowered_finite": em.EmpoweredSkills(dist, categories=4, population_size=12, seed=0),
+        "mixture": em.MixtureEmpoweredSkills(
+            dist, [-1, -1], [1, 1], components=2, beta=1.0, epsilon=0.5, population_size=12, seed=0,
+            quadrature={"grid_points_per_dim": 16},
+        ),
     }
 
 
+ALL = ["reps", "more", "cmaes", "empowered", "empowered_finite", "mixture"]
+
+
+def covariance(alg):
+    """The covariance of a Gaussian distribution; every component's of a mixture."""
+    d = alg.distribution
+    return d.covs if isinstance(d, em.GaussianMixture) else d.cov
+
+
 def outcomes_for(name, thetas):
-    if name == "empowered":
+    if name in ("empowered", "mixture"):
         return thetas[:, :2]
     if name == "empowered_finite":
         return (thetas[:, 0] > 0).astype(np.int64) + 2 * (thetas[:, 1] > 0)
@@ -33,7 +46,7 @@ def tell(alg, name, thetas, rewards):
     return alg.tell(thetas, rewards) if o is None else alg.tell(thetas, rewards, o)
 
 
-@pytest.mark.parametrize("name", ["reps", "more", "cmaes", "empowered", "empowered_finite"])
+@pytest.mark.parametrize("name", ALL)
 def test_ask_tell_shapes_and_report(dist, name):
     alg = make_all(dist)[name]
     assert alg.dim == 3 and alg.population_size == 12 and alg.iteration == 0
@@ -50,12 +63,18 @@ def test_ask_tell_shapes_and_report(dist, name):
         assert d["kl"] == report.kl and d["algorithm"] == report.algorithm == alg.name
     assert alg.iteration == 3
     g = alg.distribution
+    if name == "mixture":
+        assert isinstance(g, em.GaussianMixture)
+        k = len(g)
+        assert g.means.shape == (k, 3) and g.covs.shape == (k, 3, 3) and g.weights.shape == (k,)
+        np.testing.assert_array_equal(g.covs, g.covs.transpose(0, 2, 1))
+        return
     assert isinstance(g, em.Gaussian)
     assert g.mean.shape == (3,) and g.cov.shape == (3, 3)
     np.testing.assert_array_equal(g.cov, g.cov.T)
 
 
-@pytest.mark.parametrize("name", ["reps", "empowered", "empowered_finite"])
+@pytest.mark.parametrize("name", ["reps", "empowered", "empowered_finite", "mixture"])
 def test_kl_bound_holds_and_weights_sum_to_one(dist, name):
     alg = make_all(dist)[name]
     for _ in range(4):
@@ -79,7 +98,7 @@ def test_empowered_report_fields(dist):
     assert es.categories is None
 
 
-@pytest.mark.parametrize("name", ["reps", "more", "cmaes", "empowered", "empowered_finite"])
+@pytest.mark.parametrize("name", ALL)
 def test_tell_accepts_fortran_order_and_lists(dist, name):
     a, b = make_all(dist)[name], make_all(dist)[name]
     thetas = a.ask()
@@ -90,10 +109,10 @@ def test_tell_accepts_fortran_order_and_lists(dist, name):
     f = np.asfortranarray(thetas)
     rb = b.tell(f, list(r)) if o is None else b.tell(f, list(r), np.asfortranarray(o))
     assert ra.kl == rb.kl
-    np.testing.assert_array_equal(a.distribution.cov, b.distribution.cov)
+    np.testing.assert_array_equal(covariance(a), covariance(b))
 
 
-@pytest.mark.parametrize("name", ["reps", "more", "cmaes", "empowered", "empowered_finite"])
+@pytest.mark.parametrize("name", ALL)
 def test_wrong_shapes_are_refused_with_a_message(dist, name):
     alg = make_all(dist)[name]
     thetas = alg.ask()
@@ -110,7 +129,7 @@ def test_wrong_shapes_are_refused_with_a_message(dist, name):
     bad[3] = np.nan
     with pytest.raises(ValueError, match="finite"):
         alg.tell(thetas, bad, *extra)
-    if name == "empowered":
+    if name in ("empowered", "mixture"):
         with pytest.raises(ValueError, match=r"outcomes has shape \(12, 3\), expected \(N, 2\)"):
             alg.tell(thetas, r, thetas)
     if name == "empowered_finite":
@@ -199,7 +218,7 @@ def test_cmaes_solves_a_sphere():
     assert es.sigma > 0 and es.covariance.shape == (4, 4)
 
 
-@pytest.mark.parametrize("name", ["reps", "more", "cmaes", "empowered", "empowered_finite"])
+@pytest.mark.parametrize("name", ALL)
 def test_pickle_round_trip_mid_run(dist, name):
     alg = make_all(dist)[name]
     for _ in range(2):
@@ -213,10 +232,10 @@ def test_pickle_round_trip_mid_run(dist, name):
         np.testing.assert_array_equal(a, b)
         ra, rb = tell(alg, name, a, toy_rewards(a)), tell(copy, name, b, toy_rewards(b))
         assert ra.kl == rb.kl and ra.to_dict() == rb.to_dict()
-    np.testing.assert_array_equal(alg.distribution.cov, copy.distribution.cov)
+    np.testing.assert_array_equal(covariance(alg), covariance(copy))
 
 
-@pytest.mark.parametrize("name", ["reps", "more", "cmaes", "empowered", "empowered_finite"])
+@pytest.mark.parametrize("name", ALL)
 def test_copy_is_independent_and_of_the_same_class(dist, name):
     import copy as copy_module
 
@@ -236,7 +255,7 @@ def test_copy_is_independent_and_of_the_same_class(dist, name):
     b = alg.ask()
     np.testing.assert_array_equal(a, b)
     tell(alg, name, b, toy_rewards(b))
-    np.testing.assert_array_equal(alg.distribution.cov, copies[0].distribution.cov)
+    np.testing.assert_array_equal(covariance(alg), covariance(copies[0]))
 
 
 def test_time_ask_tell_checks_its_input(dist):

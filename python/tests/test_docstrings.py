@@ -22,7 +22,7 @@ def default_instance(cls):
     g = em.Gaussian.isotropic([0.0], 1.0)
     if cls is em.CmaEs:
         return cls([0.0], 0.5)
-    if cls is em.EmpoweredSkills:
+    if cls in (em.EmpoweredSkills, em.MixtureEmpoweredSkills):
         return cls(g, [-1.0], [1.0])
     if cls is em.ContextualReps:
         return cls(g, 1)
@@ -59,7 +59,7 @@ def test_docstring_names_every_keyword_with_its_default(cls):
     # The documented defaults are the run-time ones.
     defaults = dict(named)
     for key, value in alg.config.items():
-        if key == "population_size" and cls in (em.Reps, em.EmpoweredSkills):
+        if key == "population_size" and cls in (em.Reps, em.EmpoweredSkills, em.MixtureEmpoweredSkills):
             assert defaults[key] == "max(50, 3·(d + 1))"
             assert value == em.default_population_size(1)
         elif key == "sigma0":
@@ -69,7 +69,9 @@ def test_docstring_names_every_keyword_with_its_default(cls):
     assert "maximised by default" in doc and "minimize=True" in doc
 
 
-@pytest.mark.parametrize("cls", [em.EmpoweredSkills, em.ContextualEmpoweredSkills], ids=lambda c: c.__name__)
+@pytest.mark.parametrize(
+    "cls", [em.EmpoweredSkills, em.MixtureEmpoweredSkills, em.ContextualEmpoweredSkills], ids=lambda c: c.__name__
+)
 def test_beta_guidance(cls):
     assert "Choosing β" in cls.__doc__ and "reward units" in cls.__doc__
 
@@ -79,6 +81,7 @@ def test_default_population_grows_with_the_dimension():
         g = em.Gaussian.isotropic([0.0] * d, 1.0)
         assert em.Reps(g).population_size == max(50, 3 * (d + 1))
         assert em.EmpoweredSkills(g, [-1.0], [1.0]).population_size == max(50, 3 * (d + 1))
+        assert em.MixtureEmpoweredSkills(g, [-1.0], [1.0]).population_size == max(50, 3 * (d + 1))
     assert em.Reps(em.Gaussian.isotropic([0.0] * 30, 1.0), population_size=12).population_size == 12
 
 

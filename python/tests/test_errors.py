@@ -30,6 +30,8 @@ def test_clamped_outcomes_warn_with_their_count():
     [
         lambda g: em.Reps(g, population_size=-1),
         lambda g: em.EmpoweredSkills(g, categories=-3),
+        lambda g: em.MixtureEmpoweredSkills(g, [-1], [1], population_size=-1),
+        lambda g: em.MixtureEmpoweredSkills(g, [-1], [1], components=-2),
         lambda g: em.ContextualReps(g, -1),
         lambda g: em.More(g, pool_size=-2),
         lambda g: em.CmaEs([0.0, 0.0], 0.5, population_size=-5),
@@ -48,6 +50,7 @@ def test_ill_conditioned_initial_covariances_are_refused_by_name():
     for make in (
         lambda: em.Reps(g),
         lambda: em.EmpoweredSkills(g, [-1], [1]),
+        lambda: em.MixtureEmpoweredSkills(g, [-1], [1]),
         lambda: em.ContextualReps(g, 1),
         lambda: em.ContextualEmpoweredSkills(g, 1, [-1], [1]),
     ):
