@@ -320,3 +320,19 @@ def test_bad_mixtures_are_refused():
         mix.sample(-1)
     with pytest.raises(ValueError, match="exceed the limit"):
         mix.sample(1 << 40)
+
+
+def test_the_package_readme_example_runs():
+    import re
+    from pathlib import Path
+
+    readme = Path(__file__).resolve().parents[1] / "README.md"
+    if not readme.exists():
+        pytest.skip("needs the source tree")
+    blocks = re.findall(r"```python\n(.*?)```", readme.read_text(encoding="utf-8"), flags=re.S)
+    block = next(b for b in blocks if "MixtureEmpoweredSkills" in b)
+    namespace = {}
+    exec(compile(block.replace("print(", "(lambda *a: a)("), str(readme), "exec"), namespace)
+    mix, report = namespace["mix"], namespace["report"]
+    assert mix.iteration == 20 and isinstance(report, em.MixtureReport)
+    assert report.joint_kl <= 0.5 * (1 + 1e-9) and abs(mix.distribution.weights.sum() - 1) < 1e-12
