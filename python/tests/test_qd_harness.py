@@ -81,6 +81,30 @@ def test_the_harness_runs_every_method_and_is_reproducible(tmp_path):
         assert ra["rollouts"] >= ra["budget_rollouts"]
     table = (tmp_path / "a" / "table.md").read_text()
     assert "MAP-Elites" in table and "Empowered Skills" in table
+    for label in ("Empowered Skills (target)", "mixture Empowered Skills"):
+        assert f"| {label} |" in table
+    # Every method's raw result set is stored, one file per problem, budget, seed, method.
+    stored = sorted(p.name for p in (tmp_path / "a" / "solutions").glob("*.npz"))
+    assert len(stored) == 3 * len(qd_compare.METHODS)
+    assert "arm_quick_300_2017_mixture.npz" in stored
+    assert "reaching_quick_300_2017_empowered_target.npz" in stored
+
+
+def test_adding_a_method_runs_only_that_method_and_rescores_every_row(tmp_path, capsys):
+    base = ["--tiny", "--no-figures", "--problems", "arm", "--out", str(tmp_path)]
+    assert qd_compare.main(base + ["--methods", "map_elites", "reps"]) == 0
+    capsys.readouterr()
+    assert qd_compare.main(base + ["--methods", "map_elites", "reps", "mixture"]) == 0
+    ran = [line for line in capsys.readouterr().out.splitlines() if line.startswith("arm quick seed")]
+    assert ran == [line for line in ran if line.startswith("arm quick seed 2017 mixture:")] and len(ran) == 1
+    rows = json.loads((tmp_path / "scores.json").read_text())
+    assert sorted(r["method"] for r in rows) == ["map_elites", "mixture", "reps"]
+    # Rescoring from the stored sets alone gives the same rows as the run that made them.
+    (tmp_path / "scores.json").unlink()
+    assert qd_compare.main(base + ["--methods", "map_elites", "reps", "mixture"]) == 0
+    assert "arm quick seed" not in capsys.readouterr().out
+    again = json.loads((tmp_path / "scores.json").read_text())
+    assert again == rows
 
 
 def test_the_harness_keeps_finished_rows(tmp_path, capsys):

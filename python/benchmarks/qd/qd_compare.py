@@ -6,8 +6,10 @@
 
 ``quick`` is each problem's own budget (reaching 75 × 50 rollouts, table tennis 100 × 50,
 the arm 700 × 150), ``full`` ten times that, for every method. Writes
-``<out>/scores.json`` (every row of every problem, seed and budget), ``<out>/table.md``
-(means over seeds), the archive heatmaps side by side and coverage against rollouts per
+``<out>/scores.json`` (every row of every problem, seed and budget), every method's raw
+result set in ``<out>/solutions/`` (one ``.npz`` per problem, budget, seed and method,
+reused by later runs: adding a method runs only that method and rescores every row of its
+comparisons), ``<out>/table.md`` (means over seeds), the archive heatmaps side by side and coverage against rollouts per
 problem and budget (``<out>/<problem>_<budget>_*.png``). ``--tiny`` shrinks every budget
 to two iterations (for tests). See docs/qd-comparison.md for the settings and results.
 """
@@ -27,6 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from qd_methods import LABELS, METHODS, OUR_SETTINGS, PYRIBS_SETTINGS  # noqa: E402
 from qd_score import MARGINS, elites, initial_reward, score  # noqa: E402
 from qd_tasks import PROBLEMS  # noqa: E402
+import qd_store  # noqa: E402
 
 BUDGETS = {"quick": 1, "full": 10}
 
@@ -72,10 +75,15 @@ def main(argv=None) -> int:
                 r0 = initial_reward(problem, seed)
                 results = []
                 for m in args.methods:
-                    t0 = time.perf_counter()
-                    results.append(METHODS[m](problem, n, seed, r0_floor(problem, seed)))
-                    print(f"{name} {budget} seed {seed} {m}: {time.perf_counter() - t0:.1f} s",
-                          flush=True)
+                    file = qd_store.path(args.out, name, budget, n, seed, m)
+                    result = qd_store.load(file)
+                    if result is None:
+                        t0 = time.perf_counter()
+                        result = METHODS[m](problem, n, seed, r0_floor(problem, seed))
+                        qd_store.save(file, result)
+                        print(f"{name} {budget} seed {seed} {m}: "
+                              f"{time.perf_counter() - t0:.1f} s", flush=True)
+                    results.append(result)
                 new = score(problem, results, r0)
                 for row in new:
                     row.update(problem=name, budget=budget, seed=seed, r0=r0, budget_rollouts=n)

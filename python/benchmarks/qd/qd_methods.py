@@ -183,15 +183,45 @@ def _ours(problem: Problem, name: str, seed: int, population: int):
             population_size=population,
             seed=seed,
         )
+    if name == "empowered_target":
+        # β starts at 0, as in the reproductions' target settings; the target sets it.
+        return em.EmpoweredSkills(
+            dist,
+            problem.lower,
+            problem.upper,
+            beta=0.0,
+            target_outcome_std=list(problem.target_std),
+            epsilon=problem.epsilon,
+            population_size=population,
+            seed=seed,
+        )
+    if name == "mixture":
+        return em.MixtureEmpoweredSkills(
+            dist,
+            problem.lower,
+            problem.upper,
+            components=MIXTURE_COMPONENTS,
+            beta=problem.beta,
+            epsilon=problem.epsilon,
+            population_size=population,
+            seed=seed,
+        )
     if name == "cmaes":
         # As the reproductions: CMA-ES over z with θ = mean0 + std0 ⊙ z.
         return em.CmaEs(np.zeros(problem.dim), problem.sigma0, population_size=population, seed=seed)
     raise ValueError(f"unknown method {name!r}")
 
 
+# Mixture Empowered Skills starts with the Python class's default K₀ = 4 and its default
+# add/delete rules (at most 6 components) and bounded fit.
+MIXTURE_COMPONENTS = 4
+WITH_OUTCOMES = ("empowered", "empowered_target", "mixture")
+
 OUR_SETTINGS = {
     "reps": "REPS, ε as the reproduction",
     "empowered": "Empowered Skills at the reproduction's middle β, ε as the reproduction",
+    "empowered_target": "Empowered Skills at a diversity target (target_outcome_std, β from 0)",
+    "mixture": "mixture Empowered Skills, K₀ = 4, default adaptation, the middle β",
     "cmaes": "CMA-ES over whitened θ, σ₀ as the reproduction",
 }
 
@@ -207,7 +237,7 @@ def run_ours(name: str, problem: Problem, budget: int, seed: int) -> Result:
         x = algo.ask()
         thetas = _theta(problem, x) if whitened else _clip(problem, x)
         rewards, outcomes = problem.evaluate(thetas, seed, it)
-        if name == "empowered":
+        if name in WITH_OUTCOMES:
             algo.tell(x, rewards, outcomes)
         else:
             algo.tell(x, rewards)
@@ -246,5 +276,7 @@ LABELS = {
     "cma_mae": "CMA-MAE",
     "reps": "REPS",
     "empowered": "Empowered Skills",
+    "empowered_target": "Empowered Skills (target)",
+    "mixture": "mixture Empowered Skills",
     "cmaes": "CMA-ES",
 }

@@ -40,6 +40,9 @@ class Problem:
     beta: float
     epsilon: float
     sigma0: float
+    # The diversity target of Empowered Skills (target): one spread per outcome coordinate,
+    # in outcome units (the rule is in each problem's docstring and docs/qd-comparison.md).
+    target_std: Tuple[float, float] = (0.05, 0.05)
     # Units of the outcome, for tables.
     outcome_units: str = ""
     # θ bounds of the problem, if any (the arm's joint limits).
@@ -54,7 +57,7 @@ class Problem:
         return em.Gaussian.diagonal(self.mean0, self.std0**2)
 
 
-def _from_task(task, name, iterations, beta, sigma0, units) -> Problem:
+def _from_task(task, name, iterations, beta, sigma0, units, target) -> Problem:
     def evaluate(thetas: np.ndarray, seed: int, iteration: int):
         rewards, outcomes = task.rollouts(
             np.ascontiguousarray(thetas, dtype=float), seed=seed, iteration=iteration
@@ -74,27 +77,30 @@ def _from_task(task, name, iterations, beta, sigma0, units) -> Problem:
         beta=beta,
         epsilon=0.5,
         sigma0=sigma0,
+        target_std=(target, target),
         outcome_units=units,
     )
 
 
 def reaching() -> Problem:
     """`reproduce reaching`: 75 × 50, β = 1000 (the middle of the thesis's 100/1000/10000),
-    ε = 0.5, CMA-ES σ₀ = 0.3; outcome the middle joint's position (m)."""
-    return _from_task(em.tasks.Reaching(), "reaching", 75, 1000.0, 0.3, "m")
+    ε = 0.5, CMA-ES σ₀ = 0.3; outcome the middle joint's position (m). Diversity target
+    5 cm per coordinate, the reproduction's larger target (docs/diversity-target.md §7)."""
+    return _from_task(em.tasks.Reaching(), "reaching", 75, 1000.0, 0.3, "m", 0.05)
 
 
 def table_tennis() -> Problem:
     """`reproduce table-tennis` experiment 1: 100 × 50, β = 2.5 (the middle of 1.5/2.5/4),
     ε = 0.5, CMA-ES σ₀ = 1.0, the reproduction's gun noise (0.003), reward offset (0.05)
-    and lost-return rule ("miss"); outcome the landing point (m)."""
+    and lost-return rule ("miss"); outcome the landing point (m). Diversity target 6 cm per
+    coordinate, the middle of the reproduction's 3/6/10 cm."""
     task = em.tasks.TableTennis(
         outcome="landing_point",
         reward_offset=0.05,
         lost_return="miss",
         ball_gun={"velocity_noise": 0.003},
     )
-    return _from_task(task, "table-tennis", 100, 2.5, 1.0, "m")
+    return _from_task(task, "table-tennis", 100, 2.5, 1.0, "m", 0.06)
 
 
 ARM_LINKS = 12
@@ -112,7 +118,9 @@ def arm_simulate(thetas: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
 def arm() -> Problem:
     """The arm of pyribs's tutorial: 700 iterations × 150 = 105,000 evaluations, θ₀ = 0 and
     σ₀ = 0.1 as the tutorial's emitters. β = 1 for Empowered Skills: the order of the
-    objective's range (−std(θ) ∈ [−π, 0]), fixed before any run."""
+    objective's range (−std(θ) ∈ [−π, 0]), fixed before any run. Diversity target one link
+    length per coordinate (1/24 of the box's side, between reaching's 5 cm of 4 m and
+    table tennis's 6 cm of 0.7 m), fixed before any targeted run."""
     n = ARM_LINKS
     return Problem(
         name="arm",
@@ -127,6 +135,7 @@ def arm() -> Problem:
         beta=1.0,
         epsilon=0.5,
         sigma0=1.0,
+        target_std=(1.0, 1.0),
         outcome_units="link lengths",
         theta_bounds=(-np.pi, np.pi),
     )
