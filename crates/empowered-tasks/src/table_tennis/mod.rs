@@ -9,6 +9,7 @@
 //! - [`robot`]: forward kinematics, Jacobians and damped-least-squares inverse kinematics.
 //! - [`player`]: the ball gun and the hand-coded player whose stroke is imitated.
 //! - [`episode`]: one simulated episode of ball and kinematically tracked racket.
+//! - [`reward`]: the landing reward's two shapes, offset and capped.
 //! - [`task`]: the [`crate::Task`] over 18 DMP goal parameters, with its rewards,
 //!   outcomes and failure reasons.
 //!
@@ -31,6 +32,7 @@ pub mod episode;
 pub mod opponent;
 pub mod physics;
 pub mod player;
+pub mod reward;
 pub mod robot;
 
 /// The vector type of the physics and kinematics API (nalgebra 0.35, re-exported so that
@@ -38,4 +40,5 @@ pub mod robot;
 pub use nalgebra::Vector3;
 pub mod task;
 
+pub use reward::RewardShape;
 pub use task::{LostReturn, OutcomeKind, TableTennisConfig, TableTennisTask, TableTennisTrace};

@@ -15,8 +15,11 @@
 //!
 //! **Reward.** A returned ball entering the table plane (its bottom reaching z = 0, i.e.
 //! its centre one radius above the surface) on the opponent's half, at distance d (in
-//! x, y) from the target, earns `R = 20 · c/(d + c)` with c = `reward_offset` = 2 m: 20
-//! on the target, about 12 in the far corner. A missed ball earns `−min_distance`, the
+//! x, y) from the target, earns by default (`reward_shape = "offset"`)
+//! `R = 20 · c/(d + c)` with c = `reward_offset` = 2 m: 20 on the target, about 12 in the
+//! far corner. `reward_shape = "capped"` reads the thesis's "inversely proportional"
+//! instead as `R = 20 · min(1, c/d)` with c = `reward_cap_radius` (0.1 m): flat within
+//! c of the target, 1/d beyond ([`super::reward`]). A missed ball earns `−min_distance`, the
 //! smallest distance between the ball's centre and the racket disc over the stroke. A
 //! ball that was hit but is lost (off the table, into the net and back, or no landing)
 //! earns that miss reward too ([`LostReturn::Miss`], about −0.02): as in the thesis, a
@@ -30,7 +33,9 @@
 //! spread cost half the reward; with it the learned spread either stays at millimetres or
 //! jumps to the whole half, and the landings never move from the target (see
 //! `empowered_experiments::reproduce::table_tennis`). `reward_offset = 0.05` with
-//! `lost_return = "landing"` restores that reward.
+//! `lost_return = "landing"` restores that reward. Either shape applies to every landing
+//! reward, the lost returns' under `lost_return = "landing"` included; the miss reward
+//! does not depend on it.
 //!
 //! **Failures** (the string in [`Rollout::failure`], and the reward it gets):
 //!
@@ -71,6 +76,7 @@ use serde::{Deserialize, Serialize};
 use super::episode::{simulate, Episode, EpisodeEnd, EpisodeOptions, JointTrajectory};
 use super::physics::{Ball, Physics, PhysicsConfig};
 use super::player::{return_to_rest, BallGun, HitPlan, Player, PlayerConfig};
+use super::reward::RewardShape;
 use super::robot::{Joints, Robot, RobotConfig, DOF};
 use crate::dmp::{Dmp, DmpConfig, DmpTrajectory, ImitationOptions};
 use crate::task::{check_theta, OutcomeRegion, Rollout, Task, TaskError};
@@ -128,9 +134,17 @@ pub struct TableTennisConfig {
     pub max_time: f64,
     /// The reward of a return that lands on the target (20).
     pub max_reward: f64,
-    /// The reward's offset c in metres: a return landing at distance d from the target
-    /// earns `max_reward · c/(d + c)`. See the module docs for the default.
+    /// The reward's offset c in metres: with `reward_shape = "offset"` a return landing
+    /// at distance d from the target earns `max_reward · c/(d + c)`. See the module docs
+    /// for the default. Must be finite and > 0.
     pub reward_offset: f64,
+    /// How the landing reward falls with d: `"offset"` (default, `reward_offset`) or
+    /// `"capped"` (`max_reward · min(1, c/d)`, c = `reward_cap_radius`).
+    pub reward_shape: RewardShape,
+    /// The cap radius c in metres of `reward_shape = "capped"` (default 0.1, the value
+    /// issue 19 proposed): every landing within c of the target earns `max_reward`.
+    /// Must be finite and > 0; unused by the offset shape.
+    pub reward_cap_radius: f64,
     /// What a hit ball that does not land on the opponent's half earns.
     pub lost_return: LostReturn,
     /// Initial standard deviation of the base joints' goals (m).
@@ -160,6 +174,8 @@ impl Default for TableTennisConfig {
             max_time: 3.0,
             max_reward: 20.0,
             reward_offset: 2.0,
+            reward_shape: RewardShape::Offset,
+            reward_cap_radius: 0.1,
             lost_return: LostReturn::Miss,
             base_goal_std: 0.01,
             arm_goal_std: 0.02,
@@ -243,6 +259,7 @@ impl TableTennisTask {
             ("max_time", c.max_time),
             ("max_reward", c.max_reward),
             ("reward_offset", c.reward_offset),
+            ("reward_cap_radius", c.reward_cap_radius),
             ("non_finite_distance", c.non_finite_distance),
         ];
         for (what, v) in positive {
@@ -592,7 +609,11 @@ impl TableTennisTask {
             let on_half = landing.on_table
                 && landing.position.y > 0.0
                 && landing.position.x.abs() <= half_width;
-            let landing_reward = c.max_reward * c.reward_offset / (d + c.reward_offset);
+            let length = match c.reward_shape {
+                RewardShape::Offset => c.reward_offset,
+                RewardShape::Capped => c.reward_cap_radius,
+            };
+            let landing_reward = c.reward_shape.reward(d, c.max_reward, length);
             let reward = match (on_half, c.lost_return) {
                 (true, _) | (false, LostReturn::Landing) => landing_reward,
                 (false, LostReturn::Miss) => miss_reward,

@@ -4,6 +4,7 @@ use empowered_tasks::table_tennis::player::{BallGun, GunVariant, PlayerConfig};
 use empowered_tasks::table_tennis::task::{
     LostReturn, OutcomeKind, TableTennisConfig, TableTennisTask,
 };
+use empowered_tasks::table_tennis::RewardShape;
 use empowered_tasks::{Task, TaskError};
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
@@ -262,6 +263,97 @@ fn off_table_returns_lose_the_point_unless_configured() {
     // The specification's original reward min(1/(d + 0.05), 20).
     let (spec, _) = off(LostReturn::Landing, 0.05);
     assert!((spec.reward - 1.0 / (d + 0.05)).abs() < 1e-12);
+}
+
+/// The capped shape changes the landing reward only: a lost return still earns the miss
+/// reward by default, and under `LostReturn::Landing` the capped reward of its distance.
+#[test]
+fn capped_reward_keeps_the_lost_return_cases() {
+    let off = |lost_return, reward_shape| {
+        let config = TableTennisConfig {
+            player: PlayerConfig {
+                target: [0.3, 1.45],
+                ..Default::default()
+            },
+            lost_return,
+            reward_shape,
+            reward_cap_radius: 0.1,
+            ..Default::default()
+        };
+        let task = TableTennisTask::new(config).unwrap();
+        task.rollout_with_trace(&task.initial_mean(), 0).unwrap()
+    };
+    let (offset_miss, _) = off(LostReturn::Miss, RewardShape::Offset);
+    let (miss, trace) = off(LostReturn::Miss, RewardShape::Capped);
+    assert_eq!(miss.failure.as_deref(), Some("off_table"));
+    assert_eq!(miss.reward, offset_miss.reward);
+    assert!((miss.reward + trace.min_distance).abs() < 1e-12);
+    let [x, y] = trace.landing_point.unwrap();
+    let d = (x - 0.3).hypot(y - 1.45);
+    let (landing, _) = off(LostReturn::Landing, RewardShape::Capped);
+    assert_eq!(landing.failure.as_deref(), Some("off_table"));
+    let expected = if d <= 0.1 { 20.0 } else { 20.0 * 0.1 / d };
+    assert!(
+        (landing.reward - expected).abs() < 1e-12,
+        "{} at d = {d}",
+        landing.reward
+    );
+    assert_eq!(landing.outcome, miss.outcome);
+}
+
+/// Capped at c = 0.1 m, the imitated stroke (within millimetres of the target) earns the
+/// full reward, and samples around it earn `20·min(1, c/d)` of their distance; the
+/// offset shape's default stays `20·2/(d + 2)` (checked by the next test).
+#[test]
+fn capped_reward_is_flat_within_the_radius() {
+    let config = TableTennisConfig {
+        reward_shape: RewardShape::Capped,
+        ..Default::default()
+    };
+    let task = TableTennisTask::new(config).unwrap();
+    let r = task.rollout(&task.initial_mean(), 0).unwrap();
+    assert!(r.failure.is_none());
+    assert_eq!(r.reward, 20.0);
+    let mean = task.initial_mean();
+    let std = task.initial_std();
+    let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(7);
+    let (mut inside, mut beyond) = (0, 0);
+    for i in 0..60 {
+        let theta: Vec<f64> = mean
+            .iter()
+            .zip(&std)
+            .map(|(m, s)| m + s * Distribution::<f64>::sample(&StandardNormal, &mut rng))
+            .collect();
+        let (r, trace) = task.rollout_with_trace(&theta, i).unwrap();
+        if r.failure.is_none() {
+            let [x, y] = trace.landing_point.unwrap();
+            let d = (x - 0.45).hypot(y - 1.15);
+            if d <= 0.1 {
+                inside += 1;
+                assert_eq!(r.reward, 20.0);
+            } else {
+                beyond += 1;
+                assert!((r.reward - 2.0 / d).abs() < 1e-12);
+            }
+        }
+    }
+    assert!(inside > 0 && beyond > 0, "{inside} inside, {beyond} beyond");
+}
+
+#[test]
+fn a_bad_cap_radius_is_refused_by_name() {
+    for c in [0.0, -0.1, f64::NAN, f64::INFINITY] {
+        let config = TableTennisConfig {
+            reward_shape: RewardShape::Capped,
+            reward_cap_radius: c,
+            ..Default::default()
+        };
+        let err = TableTennisTask::new(config).unwrap_err();
+        assert!(
+            matches!(&err, TaskError::InvalidConfig(m) if m.contains("reward_cap_radius")),
+            "{err}"
+        );
+    }
 }
 
 /// The reward falls with the distance from the target: 20 on it, 12 at 1.33 m.
