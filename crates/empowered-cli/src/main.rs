@@ -1,7 +1,8 @@
 //! `empowered`: diversity-seeking policy search from the command line.
 //!
 //! - `empowered reproduce reaching` reproduces the thesis's section 5.1;
-//! - `empowered reproduce table-tennis` reproduces its section 5.2;
+//! - `empowered reproduce table-tennis` reproduces its section 5.2 (`--reward capped`:
+//!   with the capped reward reading, the reward-shape ablation);
 //! - `empowered reproduce contextual` runs contextual REPS against contextual Empowered
 //!   Skills;
 //! - `empowered reproduce mixture` runs mixture Empowered Skills on the four-goal arm and
@@ -16,7 +17,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{bail, Context, Result};
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 use empowered_experiments::contextual_runner::ContextualSummary;
 use empowered_experiments::reproduce::claim::Tally;
 use empowered_experiments::reproduce::{self, ReproduceOptions};
@@ -24,7 +25,7 @@ use empowered_experiments::{
     run_contextual_experiment, run_experiment, ExperimentConfig, RunOptions, SettingSummary,
 };
 use empowered_tasks::contextual::{ContextualReaching, ContextualTableTennis};
-use empowered_tasks::table_tennis::TableTennisTask;
+use empowered_tasks::table_tennis::{RewardShape, TableTennisTask};
 use empowered_tasks::ReachingTask;
 
 #[derive(Parser)]
@@ -186,7 +187,7 @@ enum Which {
     Reaching(ReproduceArgs),
     /// Section 5.2: robot table tennis, landing-point and impact-speed experiments
     /// (Table 5.2, Figures 5.4–5.9).
-    TableTennis(ReproduceArgs),
+    TableTennis(TableTennisArgs),
     /// Every experiment of chapter 5, the contextual and the mixture experiments, each in its own
     /// folder, and a self-contained `report.html` (claims, tables, figures, settings)
     /// beside them.
@@ -229,6 +230,24 @@ struct ReproduceArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+}
+
+#[derive(Args)]
+struct TableTennisArgs {
+    #[command(flatten)]
+    common: ReproduceArgs,
+    /// The reading of the thesis's "inversely proportional" reward: `offset`,
+    /// min(1/(d + 0.05), 20), or `capped`, 20·min(1, 0.1/d) [default out:
+    /// results/table-tennis-capped].
+    #[arg(long, value_enum, default_value_t = Reward::Offset)]
+    reward: Reward,
+}
+
+/// The table-tennis reward readings (`docs/reproductions/table-tennis.md`).
+#[derive(Clone, Copy, ValueEnum)]
+enum Reward {
+    Offset,
+    Capped,
 }
 
 impl ReproduceArgs {
@@ -416,9 +435,13 @@ fn run() -> Result<()> {
                 print_report(&report, start);
             }
             Which::TableTennis(args) => {
-                let opts = args.options("results/table-tennis")?;
+                let (shape, out) = match args.reward {
+                    Reward::Offset => (RewardShape::Offset, "results/table-tennis"),
+                    Reward::Capped => (RewardShape::Capped, "results/table-tennis-capped"),
+                };
+                let opts = args.common.options(out)?;
                 let start = std::time::Instant::now();
-                let report = reproduce::table_tennis::reproduce(&opts)?;
+                let report = reproduce::table_tennis::reproduce_with_reward(&opts, shape)?;
                 print_report(&report, start);
             }
             Which::All(args) => {

@@ -259,3 +259,27 @@ fn update_budget_flags_apply() {
         .unwrap();
     assert!(stderr(&o).contains("memory budget"), "{}", stderr(&o));
 }
+
+/// `reproduce table-tennis --reward` takes the two readings only, and says so.
+#[test]
+fn table_tennis_reward_flag() {
+    let help = bin()
+        .args(["reproduce", "table-tennis", "--help"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&help.stdout);
+    assert!(
+        text.contains("--reward") && text.contains("capped") && text.contains("offset"),
+        "{text}"
+    );
+    let o = bin()
+        .args(["reproduce", "table-tennis", "--reward", "flat", "--quiet"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(
+        e.contains("invalid value 'flat'") && e.contains("capped"),
+        "{e}"
+    );
+}

@@ -5,7 +5,7 @@ use std::collections::BTreeSet;
 
 use empowered::metrics::gaussian_fit_entropy;
 use empowered_plot::TableGeometry;
-use empowered_tasks::table_tennis::{TableTennisConfig, TableTennisTrace};
+use empowered_tasks::table_tennis::{RewardShape, TableTennisConfig, TableTennisTrace};
 
 use super::{thesis_table, Experiment, GUN_VELOCITY_NOISE, SPEED_GRID_POINTS};
 use crate::config::ExperimentConfig;
@@ -24,6 +24,24 @@ pub(super) fn geometry(config: &TableTennisConfig) -> TableGeometry {
         centre: [0.0, 0.0, 0.0],
         net_height: p.net_height,
         net_overhang: p.net_overhang,
+    }
+}
+
+/// The landing reward of an experiment's task as a formula in d, with its numbers.
+pub(super) fn reward_formula(config: &ExperimentConfig) -> String {
+    // The driver built the task from these options before the run, so they parse.
+    let c: TableTennisConfig = config.task.options_as().unwrap_or_default();
+    let max = c.max_reward;
+    match c.reward_shape {
+        // 20·0.05/(d + 0.05) is the specification's min(1/(d + 0.05), 20).
+        RewardShape::Offset if max * c.reward_offset == 1.0 => {
+            format!("min(1/(d + {}), {max})", c.reward_offset)
+        }
+        RewardShape::Offset => format!("{max}·{0}/(d + {0})", c.reward_offset),
+        RewardShape::Capped => format!(
+            "the capped reading {max}·min(1, {}/d) (flat within {} m of the target)",
+            c.reward_cap_radius, c.reward_cap_radius
+        ),
     }
 }
 
@@ -180,8 +198,9 @@ pub(super) fn tables(
         .collect();
     let mut notes = vec![
         format!(
-            "β: ours {} stand in for the thesis's 10 / 100 / 1000, **matched by behaviour, not by value** (rows matched by position): under this reward the thesis's own β spread the landings over the whole half at a reward near 1.5 (docs/reproductions/table-tennis.md gives the sweep and the rule). The reward is min(1/(d + 0.05), 20) for a return on the opponent's half at distance d from the target, the miss reward (≈ 0) for a ball lost off the table or in the net.",
-            betas.join(" / ")
+            "β: ours {} stand in for the thesis's 10 / 100 / 1000, **matched by behaviour, not by value** (rows matched by position): under this reward the thesis's own β spread the landings over the whole half at a reward near 1.5 (docs/reproductions/table-tennis.md gives the sweep and the rule). The reward is {} for a return on the opponent's half at distance d from the target, the miss reward (≈ 0) for a ball lost off the table or in the net.",
+            betas.join(" / "),
+            reward_formula(&landing.config)
         ),
         format!(
             "The ball gun's launch velocity carries Gaussian noise of {GUN_VELOCITY_NOISE} m/s per component, drawn from each rollout's own stream; the level was chosen as the one of {{0.001, 0.003, 0.01, 0.03}} m/s whose REPS landing-point entropy lies closest to the thesis's −8.12 nats. Without noise REPS collapses to nanometre landings (−38 nats)."

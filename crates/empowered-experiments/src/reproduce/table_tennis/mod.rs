@@ -20,7 +20,7 @@ mod figures;
 
 use empowered::QuadratureConfig;
 use empowered_tasks::table_tennis::{
-    OutcomeKind, TableTennisConfig, TableTennisTask, TableTennisTrace,
+    OutcomeKind, RewardShape, TableTennisConfig, TableTennisTask, TableTennisTrace,
 };
 
 pub use claims::{FAR_ABOVE_REPS, REWARD_MARGIN};
@@ -49,6 +49,12 @@ pub const GUN_VELOCITY_NOISE: f64 = 0.003;
 /// The reward offset c of the reproduction: `TASKS-SPEC.md`'s `min(1/(d + 0.05), 20)`,
 /// i.e. 20·c/(d + c) with c = 0.05 m (`docs/reproductions/table-tennis.md`, "Ball-gun noise, the reward, and the choice of β").
 pub const REWARD_OFFSET: f64 = 0.05;
+
+/// The cap radius c (m) of the capped reward reading `20·min(1, c/d)`
+/// (`empowered reproduce table-tennis --reward capped`): issue 19's 0.1 m, stated before
+/// the reading's first run and not tuned after it (`docs/reproductions/table-tennis.md`,
+/// "Reward-shape ablation").
+pub const CAP_RADIUS: f64 = 0.1;
 
 /// Quadrature grid points of the impact-speed experiment's outcome region [0, 12] m/s
 /// (Empowered Skills only): 1.2 cm/s cells for speeds that spread by 1–5 cm/s
@@ -118,8 +124,32 @@ impl Experiment {
 
 /// The configuration of one experiment of section 5.2 with the thesis's settings: 5
 /// trials of 100 iterations with 50 samples; REPS, Empowered Skills at [`BETAS`], and
-/// MORE and CMA-ES unless `opts.skip_baselines`.
+/// MORE and CMA-ES unless `opts.skip_baselines`. The reward is the offset reading with
+/// c = [`REWARD_OFFSET`].
 pub fn experiment_config(opts: &ReproduceOptions, experiment: Experiment) -> ExperimentConfig {
+    experiment_config_with_reward(opts, experiment, RewardShape::Offset)
+}
+
+/// [`experiment_config`] with the reward read as `reward`: the offset shape with
+/// c = [`REWARD_OFFSET`], or the capped one with c = [`CAP_RADIUS`]. Only the task's
+/// reward options and the name differ; the settings, and so every random stream, are the
+/// same.
+///
+/// ```
+/// use empowered_experiments::reproduce::table_tennis::{experiment_config_with_reward, Experiment};
+/// use empowered_experiments::reproduce::ReproduceOptions;
+/// use empowered_tasks::table_tennis::{RewardShape, TableTennisConfig};
+/// let opts = ReproduceOptions::new("results/table-tennis-capped");
+/// let c = experiment_config_with_reward(&opts, Experiment::LandingPoint, RewardShape::Capped);
+/// let task: TableTennisConfig = c.task.options_as().unwrap();
+/// assert_eq!((task.reward_shape, task.reward_cap_radius), (RewardShape::Capped, 0.1));
+/// assert_eq!(c.name, "table-tennis-capped-landing-point");
+/// ```
+pub fn experiment_config_with_reward(
+    opts: &ReproduceOptions,
+    experiment: Experiment,
+    reward: RewardShape,
+) -> ExperimentConfig {
     let quadrature = match experiment {
         Experiment::LandingPoint => None,
         Experiment::ImpactSpeed => Some(QuadratureConfig {
@@ -151,7 +181,19 @@ pub fn experiment_config(opts: &ReproduceOptions, experiment: Experiment) -> Exp
     if experiment == Experiment::ImpactSpeed {
         options.insert("outcome".into(), toml::Value::String("impact_speed".into()));
     }
-    options.insert("reward_offset".into(), toml::Value::Float(REWARD_OFFSET));
+    // The offset reading's options stay as they were, so that its configurations (and
+    // their stores) are unchanged.
+    let name = match reward {
+        RewardShape::Offset => {
+            options.insert("reward_offset".into(), toml::Value::Float(REWARD_OFFSET));
+            format!("table-tennis-{}", experiment.folder())
+        }
+        RewardShape::Capped => {
+            options.insert("reward_shape".into(), toml::Value::String("capped".into()));
+            options.insert("reward_cap_radius".into(), toml::Value::Float(CAP_RADIUS));
+            format!("table-tennis-capped-{}", experiment.folder())
+        }
+    };
     options.insert("lost_return".into(), toml::Value::String("miss".into()));
     let mut gun = toml::Table::new();
     gun.insert(
@@ -161,7 +203,7 @@ pub fn experiment_config(opts: &ReproduceOptions, experiment: Experiment) -> Exp
     options.insert("ball_gun".into(), toml::Value::Table(gun));
     let options = Some(options);
     ExperimentConfig {
-        name: format!("table-tennis-{}", experiment.folder()),
+        name,
         seed: opts.seed,
         trials: opts.trials.unwrap_or(5),
         iterations: opts.iterations.unwrap_or(100),
@@ -240,8 +282,17 @@ pub fn reproduction(
 /// Runs both experiments of section 5.2 with the thesis's settings and writes
 /// `table_5_2.md`, `summary.json` and Figures 5.4–5.9 (PNG and SVG) into `opts.out`.
 pub fn reproduce(opts: &ReproduceOptions) -> Result<ReproduceReport, ExperimentError> {
-    let landing = experiment_config(opts, Experiment::LandingPoint);
-    let speed = experiment_config(opts, Experiment::ImpactSpeed);
+    reproduce_with_reward(opts, RewardShape::Offset)
+}
+
+/// [`reproduce`] with the reward read as `reward` ([`experiment_config_with_reward`]):
+/// `empowered reproduce table-tennis --reward capped`, the reward-shape ablation.
+pub fn reproduce_with_reward(
+    opts: &ReproduceOptions,
+    reward: RewardShape,
+) -> Result<ReproduceReport, ExperimentError> {
+    let landing = experiment_config_with_reward(opts, Experiment::LandingPoint, reward);
+    let speed = experiment_config_with_reward(opts, Experiment::ImpactSpeed, reward);
     reproduce_with(&landing, &speed, opts)
 }
 
