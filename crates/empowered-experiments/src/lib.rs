@@ -10,7 +10,6 @@ mod nan_as_null;
 pub mod offline;
 pub mod offline_contextual;
 pub mod runner;
-pub mod skills;
 pub mod spec;
 pub mod store;
 

@@ -68,6 +68,10 @@ pub enum Error {
     /// A computation failed numerically although its inputs were valid.
     #[error("numerical failure: {0}")]
     Numerical(String),
+    /// Reading or writing a file failed (only [`SkillLibrary`](crate::skills::SkillLibrary)
+    /// touches files); the message names the file.
+    #[error("{0}")]
+    Io(String),
 }
 
 /// Formats a number short: plain when moderate, `{:e}` when very large or very small,

@@ -3,7 +3,8 @@
 //! Diversity-seeking policy search after *Empowered Skills* (A. Gabriel, TU Darmstadt,
 //! 2017): Gaussian search distributions, episodic REPS, Empowered Skills with continuous
 //! and finite outcomes, MORE and CMA-ES, each behind the same ask/tell interface
-//! ([`SearchAlgorithm`]). This crate knows no task and does no I/O.
+//! ([`SearchAlgorithm`]). This crate knows no task and does no I/O beyond reading and
+//! writing a [`skills::SkillLibrary`].
 //!
 //! ## Quick start: ask/tell
 //!
@@ -39,6 +40,7 @@ pub mod outcome;
 pub mod reps;
 pub mod rng;
 pub mod selector;
+pub mod skills;
 mod vexp;
 
 pub use algorithm::{

@@ -72,12 +72,43 @@ impl Exp3SConfig {
 }
 
 /// EXP3.S over K skills (see the module docs).
-#[derive(Debug, Clone)]
+///
+/// Its serde state (rates, weights, seed, episodes) resumes the same draws; a state whose
+/// weights are not a probability vector is refused.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "Exp3SState")]
 pub struct Exp3S {
     config: Exp3SConfig,
     weights: Vec<f64>,
     seed: u64,
     episodes: u64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Exp3SState {
+    config: Exp3SConfig,
+    weights: Vec<f64>,
+    seed: u64,
+    episodes: u64,
+}
+
+impl TryFrom<Exp3SState> for Exp3S {
+    type Error = Error;
+
+    fn try_from(s: Exp3SState) -> Result<Self, Error> {
+        let mut selector = Exp3S::new(s.weights.len(), s.config, s.seed)?;
+        let total: f64 = s.weights.iter().sum();
+        // Normalised after every update, so the sum is 1 up to rounding.
+        if s.weights.iter().any(|w| !(w.is_finite() && *w >= 0.0)) || (total - 1.0).abs() > 1e-9 {
+            return Err(Error::InvalidInput(
+                "EXP3.S's weights must be finite, non-negative and sum to 1".into(),
+            ));
+        }
+        selector.weights = s.weights;
+        selector.episodes = s.episodes;
+        Ok(selector)
+    }
 }
 
 impl Exp3S {
@@ -324,6 +355,26 @@ mod tests {
         };
         assert_eq!(draws(5), draws(5));
         assert_ne!(draws(5), draws(6));
+    }
+
+    #[test]
+    fn the_serde_state_resumes_the_same_draws_and_refuses_bad_weights() {
+        let mut s = Exp3S::new(3, Exp3SConfig::tuned(3, 100, 2), 4).unwrap();
+        for t in 0..10 {
+            let i = s.ask();
+            s.tell(i, (t % 2) as f64).unwrap();
+        }
+        let json = serde_json::to_string(&s).unwrap();
+        let mut resumed: Exp3S = serde_json::from_str(&json).unwrap();
+        assert_eq!(resumed, s);
+        for t in 0..10 {
+            let (i, j) = (s.ask(), resumed.ask());
+            assert_eq!(i, j);
+            s.tell(i, (t % 3 == 0) as u8 as f64).unwrap();
+            resumed.tell(j, (t % 3 == 0) as u8 as f64).unwrap();
+        }
+        let bad = json.replacen("\"weights\":[", "\"weights\":[2.0,", 1);
+        assert!(serde_json::from_str::<Exp3S>(&bad).is_err());
     }
 
     #[test]

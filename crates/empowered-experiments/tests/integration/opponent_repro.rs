@@ -1,9 +1,9 @@
 //! `reproduce opponent` on a tiny training budget: table, figures, `skills.json`, the
 //! claims in `summary.json`; then resume, and bad input.
 
+use empowered::skills::SkillLibrary;
 use empowered_experiments::reproduce::opponent::{experiment_config, reproduce_with};
 use empowered_experiments::reproduce::ReproduceOptions;
-use empowered_experiments::skills::SkillLibrary;
 use empowered_experiments::spec::{AlgorithmSpec, RepsSpec};
 
 fn options(out: std::path::PathBuf, resume: bool) -> ReproduceOptions {

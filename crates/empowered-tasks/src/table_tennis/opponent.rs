@@ -19,6 +19,10 @@
 //!
 //! With nothing remembered yet, both stand at the centre of the half.
 //!
+//! [`Opponent::for_task`] defends the landing half of a [`TableTennisTask`], and
+//! [`Opponent::rally`] turns one of its rollouts into a point: the one rally step that the
+//! reproduction (`empowered reproduce opponent`) and the Python `TableTennisMatch` share.
+//!
 //! ```
 //! use empowered_tasks::table_tennis::opponent::{Opponent, OpponentConfig, OpponentKind, Point};
 //!
@@ -36,7 +40,8 @@ use std::collections::VecDeque;
 
 use serde::{Deserialize, Serialize};
 
-use crate::TaskError;
+use super::task::{OutcomeKind, TableTennisTask};
+use crate::{Rollout, Task, TaskError};
 
 /// How the opponent picks where to stand.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -95,6 +100,19 @@ impl Point {
     }
 }
 
+/// One rally seen from both sides: the point, where the return landed and where the
+/// opponent stood when it did.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Rally {
+    /// How the rally ended.
+    pub point: Point,
+    /// The landing point the opponent saw: the rollout's outcome when the ball was returned
+    /// cleanly or over the net, `None` otherwise.
+    pub landing: Option<[f64; 2]>,
+    /// Where the opponent stood for this return (before it observed it).
+    pub position: [f64; 2],
+}
+
 /// The opponent: its parameters, the half it defends and its memory of landings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Opponent {
@@ -136,6 +154,71 @@ impl Opponent {
             history: VecDeque::with_capacity(config.memory),
             position: centre,
         })
+    }
+
+    /// An opponent defending the half of `task`: the task's outcome region of the landing
+    /// point. Fails as [`Opponent::new`] does, and when the task's outcome is not the
+    /// landing point (`landing_point` or `landing_and_speed`).
+    ///
+    /// ```
+    /// use empowered_tasks::table_tennis::opponent::{Opponent, OpponentConfig, Point};
+    /// use empowered_tasks::table_tennis::{TableTennisConfig, TableTennisTask};
+    /// use empowered_tasks::Task;
+    ///
+    /// let task = TableTennisTask::new(TableTennisConfig::default())?;
+    /// let mut opponent = Opponent::for_task(OpponentConfig::default(), &task)?;
+    /// let theta = task.initial_mean();
+    /// let first = opponent.rally(&task.rollout(&theta, 0)?)?;
+    /// assert!(first.landing.is_some());
+    /// // The same stroke again: the opponent now stands where it landed.
+    /// assert_eq!(opponent.rally(&task.rollout(&theta, 1)?)?.point, Point::Reached);
+    /// # Ok::<(), empowered_tasks::TaskError>(())
+    /// ```
+    pub fn for_task(config: OpponentConfig, task: &TableTennisTask) -> Result<Self, TaskError> {
+        if task.config().outcome == OutcomeKind::ImpactSpeed {
+            return Err(TaskError::InvalidConfig(
+                "an opponent needs the landing point as the outcome (outcome = \"landing_point\" \
+                 or \"landing_and_speed\"), the task reports the impact speed"
+                    .into(),
+            ));
+        }
+        let region = task.outcome_region();
+        let half = (
+            [region.lower[0], region.lower[1]],
+            [region.upper[0], region.upper[1]],
+        );
+        Self::new(config, half)
+    }
+
+    /// One rally of a return whose rollout the task produced: the landing is the first two
+    /// outcome coordinates when the ball was returned cleanly or touched the net (a net
+    /// ball still shows the opponent where it went), none otherwise; then the opponent
+    /// judges it and observes it. Fails on a rollout whose outcome has fewer than two
+    /// coordinates (a task without the landing point).
+    pub fn rally(&mut self, rollout: &Rollout) -> Result<Rally, TaskError> {
+        let [x, y, ..] = rollout.outcome[..] else {
+            return Err(TaskError::InvalidConfig(format!(
+                "a rally needs the landing point (x, y) as the outcome, got {} coordinates",
+                rollout.outcome.len()
+            )));
+        };
+        let landing = matches!(rollout.failure.as_deref(), None | Some("net")).then_some([x, y]);
+        let position = self.position;
+        let point = self.play(landing, rollout.failure.is_none());
+        Ok(Rally {
+            point,
+            landing,
+            position,
+        })
+    }
+
+    /// Forgets every landing and goes back to the centre of the half.
+    pub fn reset(&mut self) {
+        self.history.clear();
+        self.position = [
+            0.5 * (self.lower[0] + self.upper[0]),
+            0.5 * (self.lower[1] + self.upper[1]),
+        ];
     }
 
     /// The parameters.
@@ -341,6 +424,34 @@ mod tests {
             // Only the first return, before the opponent has seen any, can win.
             assert!(points[1..].iter().all(|p| *p == Point::Reached), "{kind:?}");
         }
+    }
+
+    #[test]
+    fn a_rally_lands_clean_and_net_returns_only_and_reset_forgets() {
+        let mut o = opponent(OpponentKind::Naive);
+        let rollout = |failure: Option<&str>| Rollout {
+            reward: 0.0,
+            outcome: vec![0.6, 1.25],
+            failure: failure.map(str::to_string),
+        };
+        let r = o.rally(&rollout(Some("no_hit"))).unwrap();
+        assert_eq!((r.point, r.landing), (Point::Lost, None));
+        assert_eq!(o.history().count(), 0);
+        // A net ball loses the point but is remembered.
+        let r = o.rally(&rollout(Some("net"))).unwrap();
+        assert_eq!((r.point, r.landing), (Point::Lost, Some([0.6, 1.25])));
+        assert_eq!(r.position, [0.0, 0.685]);
+        assert_eq!(o.position(), [0.6, 1.25]);
+        let r = o.rally(&rollout(None)).unwrap();
+        assert_eq!((r.point, r.position), (Point::Reached, [0.6, 1.25]));
+        o.reset();
+        assert_eq!((o.history().count(), o.position()), (0, [0.0, 0.685]));
+        let short = Rollout {
+            reward: 0.0,
+            outcome: vec![3.0],
+            failure: None,
+        };
+        assert!(o.rally(&short).is_err());
     }
 
     #[test]

@@ -4,15 +4,17 @@
 use empowered::metrics::knn_entropy;
 use empowered::rng::derive_seed;
 use empowered::selector::{solve_zero_sum, Exp3S, Exp3SConfig};
-use empowered_tasks::table_tennis::opponent::{Opponent, OpponentConfig, OpponentKind, Point};
+use empowered_tasks::table_tennis::opponent::{
+    Opponent, OpponentConfig, OpponentKind, Point, Rally,
+};
 use empowered_tasks::table_tennis::{TableTennisTask, TableTennisTrace};
 use empowered_tasks::Task;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::experiment::ExperimentResults;
-use crate::skills::{OutcomeSummary, Skill, SkillLibrary};
 use crate::ExperimentError;
+use empowered::skills::{OutcomeSummary, Skill, SkillLibrary};
 
 /// Rallies per match (*choice*: 2,000, a hundred times the opponent's memory).
 pub const RALLIES: usize = 2_000;
@@ -188,12 +190,7 @@ pub fn play(
     trial: usize,
     seed: u64,
 ) -> Result<Match, ExperimentError> {
-    let region = task.outcome_region();
-    let half = (
-        [region.lower[0], region.lower[1]],
-        [region.upper[0], region.upper[1]],
-    );
-    let mut opp = Opponent::new(opponent, half)?;
+    let mut opp = Opponent::for_task(opponent, task)?;
     let k = library.skills.len();
     if k == 0 || k > u8::MAX as usize {
         return Err(ExperimentError::Config(format!(
@@ -244,16 +241,17 @@ pub fn play(
             theta,
             derive_seed(seed, &[MATCH, 5, trial as u64, kind, rally as u64]),
         )?;
-        let landed = matches!(r.failure.as_deref(), None | Some("net"))
-            .then(|| [r.outcome[0], r.outcome[1]]);
-        let before = opp.position();
-        let point = opp.play(landed, r.failure.is_none());
+        let Rally {
+            point,
+            landing,
+            position: before,
+        } = opp.rally(&r)?;
         if pick == Pick::Selector {
             selector.tell(skill, if point.won() { 1.0 } else { 0.0 })?;
         }
         if point != Point::Lost {
             m.returned += 1;
-            let l = landed.expect("a clean return landed");
+            let l = landing.expect("a clean return landed");
             clean.push(vec![l[0], l[1]]);
             if m.landings.len() < 200 {
                 m.landings.push(l);

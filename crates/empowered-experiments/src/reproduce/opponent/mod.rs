@@ -28,8 +28,8 @@ use super::driver::{self, Experiment, Part, Reproduction};
 use super::table_tennis::{self as tt, task_for, Experiment as TtExperiment};
 use super::{ReproduceOptions, ReproduceReport};
 use crate::experiment::{run_experiment, ExperimentResults, RunOptions};
-use crate::skills::SkillLibrary;
 use crate::{ExperimentConfig, ExperimentError};
+use empowered::skills::SkillLibrary;
 
 /// Landing samples per skill for the minimax game's payoffs.
 pub const MINIMAX_SAMPLES: usize = 400;
@@ -123,10 +123,13 @@ impl Experiment for OpponentResults {
             })
             .collect::<Result<Vec<_>, _>>()?;
         for (t, lib) in libraries.iter().enumerate() {
-            lib.save(&out.join(format!("skills-trial-{}.json", t + 1)))?;
+            lib.save(&out.join(format!("skills-trial-{}.json", t + 1)))
+                .map_err(|e| ExperimentError::Io(e.to_string()))?;
         }
         if let Some(first) = libraries.first() {
-            first.save(&out.join("skills.json"))?;
+            first
+                .save(&out.join("skills.json"))
+                .map_err(|e| ExperimentError::Io(e.to_string()))?;
         }
         debug_assert_eq!(played.len(), c.trials * (k + 3) * 2);
         Ok(OpponentResults {

@@ -1,9 +1,14 @@
 //! A skill library: a saved set of skills, each a Gaussian over a task's parameters with
 //! its reward, an outcome summary and where it came from, written as `skills.json`.
 //!
+//! The library knows no task (the task is a name, the parameters a vector), so a selector
+//! over skills ([`crate::selector`]) and any task crate can share it; it is the one place
+//! where this crate touches files, through [`SkillLibrary::save`] and
+//! [`SkillLibrary::load`].
+//!
 //! ```
 //! use empowered::Gaussian;
-//! use empowered_experiments::skills::{OutcomeSummary, Skill, SkillLibrary};
+//! use empowered::skills::{OutcomeSummary, Skill, SkillLibrary};
 //!
 //! let skill = Skill {
 //!     name: "reps".into(),
@@ -25,11 +30,10 @@
 
 use std::path::Path;
 
-use empowered::rng::{derive_seed, stream};
-use empowered::Gaussian;
 use serde::{Deserialize, Serialize};
 
-use crate::ExperimentError;
+use crate::rng::{derive_seed, stream};
+use crate::{Error, Gaussian};
 
 /// The largest number of samples [`SkillLibrary::sample`] draws in one call.
 pub const MAX_SAMPLES: usize = 10_000_000;
@@ -74,44 +78,63 @@ pub struct SkillLibrary {
 }
 
 impl SkillLibrary {
-    /// Writes the library as JSON, atomically (a crash leaves the old file or the new).
-    pub fn save(&self, path: &Path) -> Result<(), ExperimentError> {
-        let text =
-            serde_json::to_string_pretty(self).map_err(|e| ExperimentError::Io(e.to_string()))?;
-        crate::store::write_atomic(path, text.as_bytes())
+    /// The library as the pretty-printed JSON of `skills.json`.
+    pub fn to_json(&self) -> Result<String, Error> {
+        serde_json::to_string_pretty(self)
+            .map_err(|e| Error::Numerical(format!("cannot serialise the skill library: {e}")))
     }
 
-    /// Reads a library written by [`SkillLibrary::save`]; fails with the file's name on a
-    /// missing file, bad JSON, or skills of different dimensions.
-    pub fn load(path: &Path) -> Result<Self, ExperimentError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ExperimentError::Io(format!("{}: {e}", path.display())))?;
-        let library: SkillLibrary = serde_json::from_str(&text)
-            .map_err(|e| ExperimentError::Config(format!("{}: {e}", path.display())))?;
-        if let Some(first) = library.skills.first() {
+    /// Parses the JSON of [`SkillLibrary::to_json`]; fails on bad JSON, an unknown field
+    /// or skills of different dimensions.
+    pub fn from_json(text: &str) -> Result<Self, Error> {
+        let library: SkillLibrary = serde_json::from_str(text)
+            .map_err(|e| Error::InvalidInput(format!("not a skill library: {e}")))?;
+        Self::new(library.task, library.skills)
+    }
+
+    /// A library of `skills` for `task`; fails when the skills have different dimensions.
+    pub fn new(task: String, skills: Vec<Skill>) -> Result<Self, Error> {
+        if let Some(first) = skills.first() {
             let d = first.distribution.dim();
-            if let Some(s) = library.skills.iter().find(|s| s.distribution.dim() != d) {
-                return Err(ExperimentError::Config(format!(
-                    "{}: skill {:?} has {} parameters, the first skill {d}",
-                    path.display(),
+            if let Some(s) = skills.iter().find(|s| s.distribution.dim() != d) {
+                return Err(Error::InvalidInput(format!(
+                    "skill {:?} has {} parameters, the first skill {d}",
                     s.name,
                     s.distribution.dim()
                 )));
             }
         }
-        Ok(library)
+        Ok(Self { task, skills })
+    }
+
+    /// Writes the library as JSON, atomically (a crash leaves the old file or the new).
+    pub fn save(&self, path: &Path) -> Result<(), Error> {
+        let text = self.to_json()?;
+        empowered_io::write_atomic(path, text.as_bytes())
+            .map_err(|e| Error::Io(format!("cannot write {}: {e}", path.display())))
+    }
+
+    /// Reads a library written by [`SkillLibrary::save`]; fails with the file's name on a
+    /// missing file, bad JSON, or skills of different dimensions.
+    pub fn load(path: &Path) -> Result<Self, Error> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| Error::Io(format!("{}: {e}", path.display())))?;
+        Self::from_json(&text).map_err(|e| match e {
+            Error::InvalidInput(m) => Error::InvalidInput(format!("{}: {m}", path.display())),
+            e => e,
+        })
     }
 
     /// `n` parameter vectors of skill `i`, sample k from the stream (seed, i, k).
-    pub fn sample(&self, i: usize, n: usize, seed: u64) -> Result<Vec<Vec<f64>>, ExperimentError> {
+    pub fn sample(&self, i: usize, n: usize, seed: u64) -> Result<Vec<Vec<f64>>, Error> {
         let skill = self.skills.get(i).ok_or_else(|| {
-            ExperimentError::Config(format!(
+            Error::InvalidInput(format!(
                 "skill {i} does not exist: the library has {} skills",
                 self.skills.len()
             ))
         })?;
         if n > MAX_SAMPLES {
-            return Err(ExperimentError::Config(format!(
+            return Err(Error::InvalidInput(format!(
                 "at most {MAX_SAMPLES} samples per call, asked for {n}"
             )));
         }
@@ -144,6 +167,27 @@ mod tests {
             task: "t".into(),
             skills: vec![skill("a", 2), skill("b", 3)],
         }
+    }
+
+    #[test]
+    fn the_file_is_the_pretty_json_of_the_library_and_reads_back_equal() {
+        let mut lib = library();
+        lib.skills.truncate(1);
+        let dir = std::env::temp_dir().join(format!("empowered-skills-rt-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("skills.json");
+        lib.save(&path).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(text, lib.to_json().unwrap());
+        assert!(text
+            .starts_with("{\n  \"task\": \"t\",\n  \"skills\": [\n    {\n      \"name\": \"a\","));
+        assert_eq!(SkillLibrary::load(&path).unwrap(), lib);
+        assert_eq!(
+            SkillLibrary::from_json(&text).unwrap().to_json().unwrap(),
+            text
+        );
+        let unknown = text.replacen("\"task\"", "\"tusk\"", 1);
+        assert!(SkillLibrary::from_json(&unknown).is_err());
     }
 
     #[test]
