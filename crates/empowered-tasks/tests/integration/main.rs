@@ -5,6 +5,7 @@
 mod contextual;
 mod dmp;
 mod reaching;
+mod table_tennis_digest;
 mod table_tennis_episode;
 mod table_tennis_physics;
 mod table_tennis_player;
