@@ -168,9 +168,13 @@ pub fn disc_distance(point: &Vector3<f64>, racket: &RacketState, radius: f64) ->
 /// Runs one episode from the launch `ball` with the robot following `trajectory`.
 ///
 /// Forward kinematics is the expensive part of a step, so it is skipped while the ball is
-/// provably out of the racket's reach (farther from the shoulder than the arm's total
-/// length plus the disc radius plus a margin). The closest approach is still exact: the
-/// skipped samples are kept and measured afterwards if they could hold the minimum.
+/// provably out of the racket's reach: farther from the shoulder than the arm's total
+/// length, or farther from the racket centre last computed than the distance the racket
+/// can have moved since ([`Robot::lever_arms`] times the joints' travel), plus the disc
+/// radius and a margin in both cases. The results are those of kinematics at every step
+/// bit for bit: a skipped step could not have touched the racket, and the closest
+/// approach stays exact because the skipped samples are kept, with a lower bound on their
+/// distance, and measured afterwards where they could hold the minimum.
 ///
 /// An empty trajectory (or one whose `q` and `qd` differ in length) keeps the robot at its
 /// rest posture.
@@ -205,10 +209,29 @@ pub fn simulate(
         (b.position - robot.shoulder(trajectory.position(k))).norm()
             > out_of_reach + 2.0 * b.velocity.norm() * dt
     };
+    let levers = robot.lever_arms();
+    // A bound on how far the racket centre moves from sample k to k + 1.
+    let drift = |k: usize| {
+        let (a, b) = (trajectory.position(k), trajectory.position(k + 1));
+        (0..a.len()).fold(0.0, |sum, i| sum + (b[i] - a[i]).abs() * levers[i])
+    };
+    // A skipped step checks no racket velocity for finiteness; below this bound on the
+    // joint velocities the racket's velocity cannot overflow, so skipping hides nothing.
+    let tame = |k: usize| {
+        trajectory
+            .qd
+            .get(k)
+            .is_none_or(|qd| qd.iter().all(|v| v.abs() < 1e300))
+    };
+    let near_disc = cfg.racket_radius + r + SKIP_MARGIN;
     // The racket state at the current step's start, if computed.
     let mut racket: Option<RacketState> = None;
-    let mut skipped: Vec<(usize, Vector3<f64>)> = Vec::new();
+    // Skipped samples: step index, ball centre and a lower bound on their disc distance.
+    let mut skipped: Vec<(usize, Vector3<f64>, f64)> = Vec::new();
     let first = state_at(0);
+    // The racket centre last computed, and a bound on the distance it has moved since.
+    let mut anchor = first.centre;
+    let mut drifted = 0.0;
     let mut episode = Episode {
         hit: None,
         landing: None,
@@ -238,14 +261,21 @@ pub fn simulate(
         let before = ball;
         // After the hit the racket takes no further part: at most one hit per stroke (and
         // its reach is not even checked).
-        let active = !hit_before && (!far(k, &ball) || !far(k + 1, &ball));
+        let moved = if hit_before { 0.0 } else { drifted + drift(k) };
+        let active = !hit_before
+            && (!far(k, &ball) || !far(k + 1, &ball))
+            && !((ball.position - anchor).norm() - 2.0 * ball.velocity.norm() * dt - moved
+                > near_disc
+                && tame(k + 1));
         let motion = if active {
             let start = racket.unwrap_or_else(|| state_at(k));
             let end = state_at(k + 1);
             racket = Some(end);
+            (anchor, drifted) = (end.centre, 0.0);
             Some(RacketMotion { start, end })
         } else {
             racket = None;
+            drifted = moved;
             None
         };
         contacts.clear();
@@ -290,7 +320,18 @@ pub fn simulate(
                         cfg.racket_radius,
                     ))
                 }
-                None => skipped.push((k + 1, ball.position)),
+                None => {
+                    // Disc points lie within the disc radius of the centre, the centre
+                    // within `reach` of the shoulder and within `moved` of the anchor.
+                    let from_shoulder = (ball.position
+                        - robot.shoulder(trajectory.position(k + 1)))
+                    .norm()
+                        - robot.reach();
+                    let from_anchor = (ball.position - anchor).norm() - moved;
+                    let bound = from_shoulder.max(from_anchor) - cfg.racket_radius;
+                    // Less a rounding allowance far above the bounds' own rounding.
+                    skipped.push((k + 1, ball.position, bound - 1e-9));
+                }
             }
         }
         let mut entry: Option<PlaneEntry> = None;
@@ -392,7 +433,7 @@ fn finish(
     mut episode: Episode,
     ball: &Ball,
     record: usize,
-    skipped: &[(usize, Vector3<f64>)],
+    skipped: &[(usize, Vector3<f64>, f64)],
     state_at: &impl Fn(usize) -> RacketState,
     racket_radius: f64,
 ) -> Episode {
@@ -400,13 +441,16 @@ fn finish(
         episode.ball_path.push(ball.position.into());
     }
     // Skipped samples were at least `SKIP_MARGIN` beyond reach; they can only hold the
-    // minimum of a stroke that never came that close.
+    // minimum of a stroke that never came that close, and only where their lower bound
+    // lies below the minimum so far.
     if episode.min_distance > SKIP_MARGIN {
-        for (k, p) in skipped {
-            episode.min_distance =
-                episode
-                    .min_distance
-                    .min(disc_distance(p, &state_at(*k), racket_radius));
+        for (k, p, bound) in skipped {
+            if *bound < episode.min_distance {
+                episode.min_distance =
+                    episode
+                        .min_distance
+                        .min(disc_distance(p, &state_at(*k), racket_radius));
+            }
         }
     }
     episode

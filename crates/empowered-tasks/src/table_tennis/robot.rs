@@ -342,6 +342,45 @@ impl Robot {
         c.upper_arm + 2.0 * c.elbow_offset + c.forearm + c.racket_length
     }
 
+    /// Upper bounds, valid in every posture, on how far the racket centre moves per unit of
+    /// each joint's motion (metres per metre or per radian): 1 for the base joints, and
+    /// for an arm joint the length of the chain from its axis to the racket centre.
+    ///
+    /// Moving from posture `a` to `b` moves the racket centre by at most
+    /// `Σ_i |b_i − a_i|·lever_arms()[i]`, which lets an episode bound the racket's travel
+    /// without forward kinematics.
+    ///
+    /// ```
+    /// use empowered_tasks::table_tennis::robot::{Robot, RobotConfig};
+    ///
+    /// let robot = Robot::new(RobotConfig::default()).unwrap();
+    /// let a = robot.config().rest_posture;
+    /// let mut b = a;
+    /// b[4] += 0.01; // J2 by 10 mrad
+    /// let moved = (robot.racket_pose(&b).centre - robot.racket_pose(&a).centre).norm();
+    /// assert!(moved <= 0.01 * robot.lever_arms()[4]);
+    /// ```
+    pub fn lever_arms(&self) -> Joints {
+        let c = &self.config;
+        // J1 to J3 turn about axes through the shoulder; J4 sits at the elbow offset, J5
+        // one offset further, J6 at the wrist.
+        let to_wrist = [
+            self.reach() - c.racket_length,
+            self.reach() - c.racket_length,
+            self.reach() - c.racket_length,
+            c.elbow_offset + c.forearm,
+            c.forearm,
+            0.0,
+        ];
+        std::array::from_fn(|i| {
+            if i < 3 {
+                1.0
+            } else {
+                to_wrist[i - 3] + c.racket_length
+            }
+        })
+    }
+
     /// Racket centre and normal.
     pub fn racket_pose(&self, q: &Joints) -> RacketPose {
         self.forward(q).racket
