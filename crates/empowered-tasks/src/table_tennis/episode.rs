@@ -226,8 +226,7 @@ pub fn simulate(
     let near_disc = cfg.racket_radius + r + SKIP_MARGIN;
     // The racket state at the current step's start, if computed.
     let mut racket: Option<RacketState> = None;
-    // Skipped samples: step index, ball centre and a lower bound on their disc distance.
-    let mut skipped: Vec<(usize, Vector3<f64>, f64)> = Vec::new();
+    let mut skipped: Vec<Skipped> = Vec::with_capacity(steps);
     let first = state_at(0);
     // The racket centre last computed, and a bound on the distance it has moved since.
     let mut anchor = first.centre;
@@ -307,7 +306,8 @@ pub fn simulate(
                 &before,
                 record,
                 &skipped,
-                &state_at,
+                robot,
+                trajectory,
                 cfg.racket_radius,
             );
         }
@@ -320,18 +320,12 @@ pub fn simulate(
                         cfg.racket_radius,
                     ))
                 }
-                None => {
-                    // Disc points lie within the disc radius of the centre, the centre
-                    // within `reach` of the shoulder and within `moved` of the anchor.
-                    let from_shoulder = (ball.position
-                        - robot.shoulder(trajectory.position(k + 1)))
-                    .norm()
-                        - robot.reach();
-                    let from_anchor = (ball.position - anchor).norm() - moved;
-                    let bound = from_shoulder.max(from_anchor) - cfg.racket_radius;
-                    // Less a rounding allowance far above the bounds' own rounding.
-                    skipped.push((k + 1, ball.position, bound - 1e-9));
-                }
+                None => skipped.push(Skipped {
+                    step: k + 1,
+                    ball: ball.position,
+                    anchor,
+                    moved,
+                }),
             }
         }
         let mut entry: Option<PlaneEntry> = None;
@@ -392,7 +386,8 @@ pub fn simulate(
                     &ball,
                     record,
                     &skipped,
-                    &state_at,
+                    robot,
+                    trajectory,
                     cfg.racket_radius,
                 );
             }
@@ -404,7 +399,8 @@ pub fn simulate(
                     &ball,
                     record,
                     &skipped,
-                    &state_at,
+                    robot,
+                    trajectory,
                     cfg.racket_radius,
                 );
             }
@@ -421,7 +417,8 @@ pub fn simulate(
         &ball,
         record,
         &skipped,
-        &state_at,
+        robot,
+        trajectory,
         cfg.racket_radius,
     )
 }
@@ -429,12 +426,23 @@ pub fn simulate(
 /// Extra distance (m) on top of the reach bound before the racket is skipped.
 const SKIP_MARGIN: f64 = 0.05;
 
+/// A step whose racket kinematics was skipped: the ball's centre at its end, and what bounds
+/// the racket's distance there (the racket centre last computed and how far it can have
+/// moved since).
+struct Skipped {
+    step: usize,
+    ball: Vector3<f64>,
+    anchor: Vector3<f64>,
+    moved: f64,
+}
+
 fn finish(
     mut episode: Episode,
     ball: &Ball,
     record: usize,
-    skipped: &[(usize, Vector3<f64>, f64)],
-    state_at: &impl Fn(usize) -> RacketState,
+    skipped: &[Skipped],
+    robot: &Robot,
+    trajectory: &JointTrajectory,
     racket_radius: f64,
 ) -> Episode {
     if record > 0 {
@@ -444,12 +452,21 @@ fn finish(
     // minimum of a stroke that never came that close, and only where their lower bound
     // lies below the minimum so far.
     if episode.min_distance > SKIP_MARGIN {
-        for (k, p, bound) in skipped {
-            if *bound < episode.min_distance {
+        for s in skipped {
+            // Disc points lie within the disc radius of the centre, the centre within
+            // `reach` of the shoulder and within `moved` of the anchor; less a rounding
+            // allowance far above the bounds' own rounding.
+            let from_shoulder =
+                (s.ball - robot.shoulder(trajectory.position(s.step))).norm() - robot.reach();
+            let from_anchor = (s.ball - s.anchor).norm() - s.moved;
+            let bound = from_shoulder.max(from_anchor) - racket_radius - 1e-9;
+            if bound < episode.min_distance {
+                let (q, qd) = trajectory.at(s.step);
+                let state = robot.racket_state(&q, &qd);
                 episode.min_distance =
                     episode
                         .min_distance
-                        .min(disc_distance(p, &state_at(*k), racket_radius));
+                        .min(disc_distance(&s.ball, &state, racket_radius));
             }
         }
     }

@@ -527,6 +527,14 @@ impl Segment {
             return None;
         }
         if f1 > 0.0 {
+            // First without a division: |v − Δ| ≤ |v| + |Δ| bounds the bow below from
+            // above (with a rounding allowance), so this skips only where the test below
+            // would.
+            let d = (self.p1[axis] - self.p0[axis]).abs();
+            let loose = 0.25 * (self.h * (self.v0[axis].abs() + self.v1[axis].abs()) + 2.0 * d);
+            if f0.min(f1) > loose * (1.0 + 1e-12) {
+                return None;
+            }
             // The Hermite curve departs from the chord by at most h/4·(|v0 − Δ| + |v1 − Δ|)
             // along the axis (Δ the chord's velocity): far from the plane at both ends, it
             // cannot have touched it in between. This skips the midpoint almost always.

@@ -405,18 +405,19 @@ impl TableTennisTask {
         let limits = self.robot.config();
         let (lower, upper) = (&limits.lower, &limits.upper);
         // Branch-free accumulation, the same verdicts as checking afterwards: x·0 is 0 for
-        // finite x and NaN otherwise, and a NaN stays in the sum.
-        let mut zero = 0.0;
+        // finite x and NaN otherwise, and a NaN stays in the sum (one sum per joint, so
+        // that the additions do not wait on each other).
+        let mut zero = [0.0; DOF];
         let mut in_limits = true;
         #[inline(always)]
         fn accumulate(
-            (zero, in_limits): (&mut f64, &mut bool),
+            (zero, in_limits): (&mut Joints, &mut bool),
             (lower, upper): (&Joints, &Joints),
             qi: &Joints,
             qdi: &Joints,
         ) {
             for j in 0..DOF {
-                *zero += qi[j] * 0.0 + qdi[j] * 0.0;
+                zero[j] += qi[j] * 0.0 + qdi[j] * 0.0;
                 *in_limits &= (qi[j] >= lower[j]) & (qi[j] <= upper[j]);
             }
         }
@@ -477,7 +478,8 @@ impl TableTennisTask {
             q.push(qi);
             qd.push(qdi);
         }
-        Ok((JointTrajectory { dt, q, qd }, zero == 0.0, in_limits))
+        let finite = zero.iter().all(|z| *z == 0.0);
+        Ok((JointTrajectory { dt, q, qd }, finite, in_limits))
     }
 
     fn options(&self, record: bool) -> EpisodeOptions {

@@ -94,7 +94,10 @@ fn four_thousand_rollouts_are_bit_identical_to_the_reference() {
     println!("{failures:?}");
     // Every kind of ending is exercised.
     for kind in ["none", "no_hit", "joint_limits", "off_table"] {
-        assert!(failures.get(kind).copied().unwrap_or(0) >= 20, "{failures:?}");
+        assert!(
+            failures.get(kind).copied().unwrap_or(0) >= 20,
+            "{failures:?}"
+        );
     }
     assert_eq!(
         (rollouts.0, traces.0),
