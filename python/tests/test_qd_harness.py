@@ -120,3 +120,13 @@ def test_the_harness_keeps_finished_rows(tmp_path, capsys):
 def test_bad_seeds_are_refused():
     with pytest.raises(SystemExit):
         qd_compare.parse(["--seeds", "-1"])
+
+
+@pytest.mark.parametrize("method", ["empowered_target", "mixture"])
+def test_the_arm_check_runs_the_new_methods(method):
+    import arm_check
+
+    centroids = np.random.default_rng(0).uniform(-12.0, 12.0, size=(50, 2))
+    row = arm_check.ours_on_arm(method, centroids, seed=0, iterations=2)
+    assert row["method"] == method and 1 <= row["final_cells"] <= 50
+    assert 1 <= row["evaluated_cells"] <= 50 and np.isfinite(row["final_best"])

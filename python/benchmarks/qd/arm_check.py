@@ -6,7 +6,8 @@ The tutorial (pyribs ``tutorials/arm_repertoire.ipynb``): 12 links of length 1, 
 −std(θ), the end effector as measures, a 10,000-cell CVT archive over [−12, 12]², 5
 ``EvolutionStrategyEmitter``s (x0 = 0, σ₀ = 0.1, ranker "2imp", θ bounded to [−π, π],
 batch 30), 700 iterations = 105,000 evaluations. Its stored output fills 7,906 cells; the
-check passes when ours is within 5 % of that. Then REPS, Empowered Skills (β = 1) and
+check passes when ours is within 5 % of that. Then REPS, Empowered Skills (β = 1, and at
+its diversity target of one link length), mixture Empowered Skills (β = 1, K₀ = 4) and
 CMA-ES on the same arm with the same 105,000 evaluations (population 150 × 700), scored in
 an archive with the same centroids: by 200 samples of the final policy (the comparison's
 rule for a distribution) and by everything they evaluated. Writes ``<out>/arm_check.json``.
@@ -24,7 +25,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from qd_methods import FINAL_SAMPLES, _ours  # noqa: E402
+from qd_methods import FINAL_SAMPLES, WITH_OUTCOMES, _ours  # noqa: E402
 from qd_tasks import arm, arm_simulate  # noqa: E402
 
 TUTORIAL_CELLS = 7906
@@ -76,7 +77,7 @@ def ours_on_arm(name: str, centroids, seed: int, iterations: int):
         theta = problem.mean0 + problem.std0 * x if name == "cmaes" else x
         theta = np.clip(theta, -np.pi, np.pi)
         objs, meas = arm_simulate(theta)
-        if name == "empowered":
+        if name in WITH_OUTCOMES:
             algo.tell(x, objs, meas)
         else:
             algo.tell(x, objs)
@@ -96,11 +97,15 @@ def ours_on_arm(name: str, centroids, seed: int, iterations: int):
     }
 
 
+OURS = ("reps", "empowered", "empowered_target", "mixture", "cmaes")
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--seed", type=int, default=2017)
     p.add_argument("--out", type=Path, default=Path("results/qd"))
     p.add_argument("--iterations", type=int, default=700)
+    p.add_argument("--methods", nargs="+", default=list(OURS), choices=list(OURS))
     args = p.parse_args(argv)
     if args.iterations < 1 or args.seed < 0:
         p.error("--iterations must be positive and --seed non-negative")
@@ -120,7 +125,7 @@ def main(argv=None) -> int:
         "tutorial_seconds": seconds,
         "ours": [
             ours_on_arm(m, archive.centroids, args.seed, args.iterations)
-            for m in ("reps", "empowered", "cmaes")
+            for m in args.methods
         ],
     }
     (args.out / "arm_check.json").write_text(json.dumps(report, indent=1))
