@@ -13,6 +13,7 @@ from typing import Any, Optional
 import numpy as np
 
 from . import _core
+from ._config_docs import CONFIG_DOCS
 from ._groups import signed_groups
 from ._keywords import BETA_GUIDANCE, Keyword, config_keywords, docstring
 from ._search import (
@@ -146,6 +147,12 @@ def _document() -> None:
     mixture_keys = ("components", "adaptation", "bound_fit")
     empowered = {k: v for k, v in defaults.items() if k not in mixture_keys}
     rows = config_keywords("EmpoweredConfig", empowered, {"population_size": _POPULATION})
+    # The optional fields the config leaves out of its dict while unset (the diversity
+    # target, signed outcome groups) are keywords all the same.
+    for name, (ty, meaning) in CONFIG_DOCS["EmpoweredConfig"].items():
+        if name not in empowered:
+            default = "None" if ty.startswith("Option<") else "the Rust default"
+            rows.append(Keyword(name, default, meaning))
     rows += config_keywords(
         "MixtureConfig",
         {k: defaults[k] for k in mixture_keys},

@@ -233,6 +233,7 @@ def test_clamped_outcomes_warn():
 def test_the_docstring_example_runs():
     doc = em.MixtureEmpoweredSkills.__doc__
     assert "components : default 4" in doc and "bound_fit : default True" in doc
+    assert "outcome_groups : default None" in doc and "target_outcome_std : default None" in doc
     parser = doctest.DocTestParser()
     test = parser.get_doctest(doc, {}, "MixtureEmpoweredSkills", None, 0)
     runner = doctest.DocTestRunner()
