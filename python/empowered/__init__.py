@@ -21,6 +21,11 @@ Like pycma: ``stop()`` returns the criteria that hold, ``result`` the best sampl
 writes the learning curves (JSONL or CSV) and plots them. Unlike pycma, rewards are
 *maximised* by default; ``minimize=True`` minimises.
 
+Skills against an opponent: :class:`SkillLibrary` reads the ``skills.json`` that
+``empowered reproduce opponent`` writes, :class:`Exp3S` picks a skill per rally and learns
+from the points, :func:`solve_zero_sum` gives the minimax mix, and
+:class:`empowered.tasks.TableTennisMatch` plays against an opponent who learns.
+
 Submodules: :mod:`empowered.tasks` (reaching, table tennis), :mod:`empowered.metrics`
 (entropy estimates) and :mod:`empowered.ray` (population evaluation on Ray; needs the
 ``ray`` extra and is imported only when used).
@@ -39,6 +44,7 @@ from ._search import (
     SearchAlgorithm,
     default_population_size,
 )
+from ._core import Exp3S, Skill, SkillLibrary, solve_zero_sum
 from .logger import Logger
 from . import metrics, tasks
 
@@ -60,6 +66,10 @@ __all__ = [
     "SearchAlgorithm",
     "UpdateReport",
     "default_population_size",
+    "Exp3S",
+    "Skill",
+    "SkillLibrary",
+    "solve_zero_sum",
     "metrics",
     "tasks",
     "ray",

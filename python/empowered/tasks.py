@@ -7,9 +7,15 @@ of the Rust ``ReachingConfig`` / ``TableTennisConfig``; unknown names raise ``Va
 
 ``task.rollouts(thetas, seed=0, iteration=0, start=0)`` runs every row in parallel with
 the GIL released; row ``i`` draws its noise from ``(seed, iteration, start + i)``, so a
-population split into chunks (on Ray, say) gives the same numbers as one call.
+population split into chunks (on Ray, say) gives the same numbers as one call;
+``failures=True`` appends each rollout's failure (``"no_hit"``, ``"net"``, ... or None).
+
+``TableTennisMatch(opponent="best_response", reach=0.3, memory=20, seed=0, **config)``
+puts an opponent who learns where the returns land on the other side of the table:
+``play(thetas)`` plays one rally per row, in order, and returns ``(won, landed,
+outcomes)`` (docs/opponent.md).
 """
 
-from ._core import Reaching, TableTennis, Task
+from ._core import Reaching, TableTennis, TableTennisMatch, Task
 
-__all__ = ["Reaching", "TableTennis", "Task"]
+__all__ = ["Reaching", "TableTennis", "TableTennisMatch", "Task"]

@@ -18,7 +18,9 @@ mod contextual;
 mod convert;
 mod gaussian;
 mod metrics;
+mod opponent;
 mod report;
+mod skills;
 mod tasks;
 
 use pyo3::prelude::*;
@@ -31,6 +33,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
         algorithms::add_classes,
         contextual::add_classes,
         tasks::add_classes,
+        skills::add_classes,
+        opponent::add,
     ] {
         add(m)?;
     }

@@ -11,9 +11,9 @@ use empowered::rng::{derive_seed, domain};
 use empowered::Gaussian as RsGaussian;
 use empowered_tasks::table_tennis::{TableTennisConfig, TableTennisTask};
 use empowered_tasks::{OutcomeRegion, ReachingConfig, ReachingTask, Rollout, Task, TaskError};
-use numpy::{PyArray1, PyArray2};
+use numpy::PyArray1;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyTuple};
 use pyo3::PyClassInitializer;
 use rayon::prelude::*;
 use serde::de::DeserializeOwned;
@@ -77,12 +77,9 @@ fn build<T: Configured + 'static>(py: Python<'_>, config: T::Config) -> PyResult
 
 /// The rollout seed of sample `index` of iteration `iteration`, as the experiment runner
 /// derives it: the task's randomness depends on (seed, iteration, index), not on the worker.
-fn rollout_seed(seed: u64, iteration: u64, index: u64) -> u64 {
+pub(crate) fn rollout_seed(seed: u64, iteration: u64, index: u64) -> u64 {
     derive_seed(seed, &[domain::ROLLOUT, iteration, index])
 }
-
-/// `(rewards (N,), outcomes (N, m))`.
-type Evaluations<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>);
 
 /// The base class of the tasks (not constructible itself): a black-box function from θ
 /// to a reward and an outcome vector.
@@ -153,8 +150,10 @@ impl PyTask {
         Ok((r.reward, vec_to_array(py, &r.outcome)))
     }
     /// Rollouts of every row of `thetas`, in parallel with the GIL released:
-    /// `(rewards (N,), outcomes (N, m))`. Row i is sample `start + i`.
-    #[pyo3(signature = (thetas, seed=0, iteration=0, start=0))]
+    /// `(rewards (N,), outcomes (N, m))`, with `failures` a list of the rollouts' failure
+    /// strings (None for a rollout without failure) appended when asked for. Row i is
+    /// sample `start + i`.
+    #[pyo3(signature = (thetas, seed=0, iteration=0, start=0, failures=false))]
     fn rollouts<'py>(
         &self,
         py: Python<'py>,
@@ -162,7 +161,8 @@ impl PyTask {
         seed: u64,
         iteration: u64,
         start: u64,
-    ) -> PyResult<Evaluations<'py>> {
+        failures: bool,
+    ) -> PyResult<Bound<'py, PyTuple>> {
         let task = &*self.inner;
         let thetas = read_rows("thetas", thetas, Some(task.parameter_dim()))?;
         let results: Result<Vec<Rollout>, TaskError> = py.detach(|| {
@@ -172,15 +172,18 @@ impl PyTask {
                 .map(|(i, t)| task.rollout(t, rollout_seed(seed, iteration, start + i as u64)))
                 .collect()
         });
-        let (rewards, outcomes): (Vec<f64>, Vec<Vec<f64>>) = results
-            .map_err(value_error)?
-            .into_iter()
-            .map(|r| (r.reward, r.outcome))
-            .unzip();
-        Ok((
-            vec_to_array(py, &rewards),
-            rows_to_array(py, &outcomes, task.outcome_dim()),
-        ))
+        let results = results.map_err(value_error)?;
+        let rewards: Vec<f64> = results.iter().map(|r| r.reward).collect();
+        let outcomes: Vec<Vec<f64>> = results.iter().map(|r| r.outcome.clone()).collect();
+        let mut items: Vec<Bound<'py, PyAny>> = vec![
+            vec_to_array(py, &rewards).into_any(),
+            rows_to_array(py, &outcomes, task.outcome_dim()).into_any(),
+        ];
+        if failures {
+            let f: Vec<Option<String>> = results.into_iter().map(|r| r.failure).collect();
+            items.push(f.into_pyobject(py)?.into_any());
+        }
+        PyTuple::new(py, items)
     }
     fn __repr__(slf: &Bound<'_, Self>) -> PyResult<String> {
         let task = &slf.get().inner;

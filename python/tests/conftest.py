@@ -14,7 +14,18 @@ REPO = Path(__file__).resolve().parents[2]
 
 @pytest.fixture(scope="session")
 def rust_reference():
-    """The reference run of `crates/empowered/examples/python_reference.rs`.
+    """The reference run of `crates/empowered/examples/python_reference.rs`."""
+    return run_rust_example("python_reference")
+
+
+@pytest.fixture(scope="session")
+def skills_reference():
+    """The reference run of `crates/empowered/examples/skills_reference.rs`."""
+    return run_rust_example("skills_reference")
+
+
+def run_rust_example(name):
+    """The JSON that the Rust example `name` prints.
 
     Built with the feature set of `cargo test --workspace` (the whole workspace's examples),
     so after the Rust tests this compiles nothing; `-p empowered` alone would resolve other
@@ -31,7 +42,7 @@ def rust_reference():
         [cargo, "metadata", "-q", "--format-version", "1", "--no-deps"],
         cwd=REPO, check=True, capture_output=True, text=True, env=env,
     )
-    binary = Path(json.loads(meta.stdout)["target_directory"]) / "debug" / "examples" / "python_reference"
+    binary = Path(json.loads(meta.stdout)["target_directory"]) / "debug" / "examples" / name
     out = subprocess.run([str(binary)], check=True, capture_output=True, text=True)
     return json.loads(out.stdout)
 
