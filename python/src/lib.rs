@@ -20,7 +20,9 @@ mod convert;
 mod gaussian;
 mod metrics;
 mod mixture;
+mod opponent;
 mod report;
+mod skills;
 mod tasks;
 
 use pyo3::prelude::*;
@@ -34,6 +36,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
         contextual::add_classes,
         mixture::add_classes,
         tasks::add_classes,
+        skills::add_classes,
+        opponent::add,
     ] {
         add(m)?;
     }
