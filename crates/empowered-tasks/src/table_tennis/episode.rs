@@ -204,11 +204,6 @@ pub fn simulate(
     };
     // Balls farther than this from the shoulder cannot touch the racket within the step.
     let out_of_reach = robot.reach() + cfg.racket_radius + r + SKIP_MARGIN;
-    // The ball's travel within a step (generously, twice its speed times dt) is added.
-    let far = |k: usize, b: &Ball| {
-        (b.position - robot.shoulder(trajectory.position(k))).norm()
-            > out_of_reach + 2.0 * b.velocity.norm() * dt
-    };
     let levers = robot.lever_arms();
     // A bound on how far the racket centre moves from sample k to k + 1.
     let drift = |k: usize| {
@@ -231,6 +226,8 @@ pub fn simulate(
     // The racket centre last computed, and a bound on the distance it has moved since.
     let mut anchor = first.centre;
     let mut drifted = 0.0;
+    // The shoulder at the current step's start (sample k).
+    let mut shoulder = robot.shoulder(trajectory.position(0));
     let mut episode = Episode {
         hit: None,
         landing: None,
@@ -260,12 +257,21 @@ pub fn simulate(
         let before = ball;
         // After the hit the racket takes no further part: at most one hit per stroke (and
         // its reach is not even checked).
-        let moved = if hit_before { 0.0 } else { drifted + drift(k) };
-        let active = !hit_before
-            && (!far(k, &ball) || !far(k + 1, &ball))
-            && !((ball.position - anchor).norm() - 2.0 * ball.velocity.norm() * dt - moved
-                > near_disc
-                && tame(k + 1));
+        let (mut moved, mut active) = (0.0, false);
+        if !hit_before {
+            // The ball's travel within the step (generously, twice its speed times dt).
+            // Squared distances: where rounding flips a comparison, the margin still
+            // holds, so either verdict leaves the results unchanged.
+            let travel = 2.0 * ball.velocity.norm() * dt;
+            let next_shoulder = robot.shoulder(trajectory.position(k + 1));
+            let limit = (out_of_reach + travel).powi(2);
+            let far = (ball.position - shoulder).norm_squared() > limit
+                && (ball.position - next_shoulder).norm_squared() > limit;
+            shoulder = next_shoulder;
+            moved = drifted + drift(k);
+            let gap = near_disc + travel + moved;
+            active = !far && !((ball.position - anchor).norm_squared() > gap * gap && tame(k + 1));
+        }
         let motion = if active {
             let start = racket.unwrap_or_else(|| state_at(k));
             let end = state_at(k + 1);

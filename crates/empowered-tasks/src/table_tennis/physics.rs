@@ -519,7 +519,7 @@ impl Segment {
 
     /// First `s ∈ (0, 1]` at which the ball centre reaches the plane
     /// `side·p[axis] = offset` from the positive side.
-    #[inline]
+    #[inline(always)]
     fn plane_crossing(&self, axis: usize, side: f64, offset: f64) -> Option<f64> {
         let f0 = side * self.p0[axis] - offset;
         let f1 = side * self.p1[axis] - offset;
@@ -535,6 +535,21 @@ impl Segment {
             if f0.min(f1) > loose * (1.0 + 1e-12) {
                 return None;
             }
+        }
+        self.near_plane_crossing(axis, side, offset, f0, f1)
+    }
+
+    /// [`Segment::plane_crossing`] once the quick test has not decided.
+    #[inline(never)]
+    fn near_plane_crossing(
+        &self,
+        axis: usize,
+        side: f64,
+        offset: f64,
+        f0: f64,
+        f1: f64,
+    ) -> Option<f64> {
+        if f1 > 0.0 {
             // The Hermite curve departs from the chord by at most h/4·(|v0 − Δ| + |v1 − Δ|)
             // along the axis (Δ the chord's velocity): far from the plane at both ends, it
             // cannot have touched it in between. This skips the midpoint almost always.
