@@ -363,8 +363,8 @@ pub fn empowered_update_with_reference(
 }
 
 /// The update, with a diversity target's search for β started from `beta_start` (reward
-/// units; [`EmpoweredSkills`] passes the last update's β).
-fn update(
+/// units; [`EmpoweredSkills`] and the mixture pass the last update's β).
+pub(crate) fn update(
     dist: &Gaussian,
     reference: &Gaussian,
     batch: &Batch<'_>,

@@ -7,8 +7,10 @@ use crate::error::Error;
 
 /// Hyper-parameters of [`MixtureEmpoweredSkills`](super::MixtureEmpoweredSkills).
 ///
-/// The Empowered Skills part (ε, β, N, the seed, features, quadrature, the solver) is an
-/// [`EmpoweredConfig`]: the dual over the joint samples is the Empowered Skills dual.
+/// The Empowered Skills part (ε, β, N, the seed, features, quadrature, the solver, and a
+/// diversity target `target_outcome_entropy` / `target_outcome_std` on the joint samples'
+/// outcomes) is an [`EmpoweredConfig`]: the dual over the joint samples is the Empowered
+/// Skills dual, and a target's β is found on it as for the plain algorithm.
 ///
 /// ```
 /// use empowered::mixture::MixtureConfig;
@@ -17,6 +19,10 @@ use crate::error::Error;
 /// ).unwrap();
 /// assert_eq!((c.components, c.empowered.beta, c.adaptation.max_components), (2, 0.5, 4));
 /// c.validate().unwrap();
+/// let t: MixtureConfig = serde_json::from_str(
+///     r#"{"components": 4, "empowered": {"target_outcome_std": [0.5, 0.5]}}"#,
+/// ).unwrap();
+/// assert_eq!(t.empowered.target_outcome_std, Some(vec![0.5, 0.5]));
 /// ```
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]

@@ -14,6 +14,14 @@
 //! component is added where the mixture explains up-weighted samples badly
 //! ([`Adaptation`]), each step with its own KL bound.
 //!
+//! A diversity target (`target_outcome_entropy` or `target_outcome_std` of the embedded
+//! [`EmpoweredConfig`](crate::EmpoweredConfig)) works as for the plain algorithm: each
+//! update finds β as the multiplier of H_w(O) ≥ h*, H_w the entropy of the Gaussian fitted
+//! to the reweighted joint samples' outcomes (the mixture's outcome set as one cloud), by
+//! the same search over fixed-β solves of the joint-sample dual, warm-started from the
+//! last update's β; [`UpdateReport::target`](crate::UpdateReport::target) reports the β
+//! and the entropy aimed at (`docs/diversity-target.md`, "The mixture").
+//!
 //! ```
 //! use empowered::mixture::{MixtureConfig, MixtureEmpoweredSkills};
 //! use empowered::outcome::{BoxRegion, OutcomeSpace};
@@ -72,6 +80,9 @@ pub struct MixtureEmpoweredSkills {
     last_add: Option<usize>,
     #[serde(default)]
     asked: Option<(Vec<Vec<f64>>, Vec<usize>)>,
+    /// The last update's β under a diversity target, the next search's warm start.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    last_beta: Option<f64>,
 }
 
 impl MixtureEmpoweredSkills {
@@ -106,6 +117,7 @@ impl MixtureEmpoweredSkills {
             iteration: 0,
             last_add: None,
             asked: None,
+            last_beta: None,
         })
     }
 
@@ -127,6 +139,7 @@ impl MixtureEmpoweredSkills {
             iteration: 0,
             last_add: None,
             asked: None,
+            last_beta: None,
         })
     }
 
@@ -186,18 +199,25 @@ impl MixtureEmpoweredSkills {
                 update::label_by_responsibility(&self.mixture, batch.thetas)?
             }
         };
-        let up = mixture_update(
+        let up = update::mixture_update_from(
             &self.mixture,
             &self.reference,
             batch,
             &labels,
             &self.config,
             &self.space,
-            self.iteration,
-            self.last_add,
+            (
+                self.iteration,
+                self.last_add,
+                self.last_beta.unwrap_or(self.config.empowered.beta),
+            ),
         )?;
         if up.report.added.is_some() {
             self.last_add = Some(self.iteration);
+        }
+        // β = 0 (an inactive target) says nothing about the scale the next search needs.
+        if let Some(t) = up.report.update.target.as_ref().filter(|t| t.beta > 0.0) {
+            self.last_beta = Some(t.beta);
         }
         self.mixture = up.mixture;
         self.iteration += 1;

@@ -8,7 +8,6 @@ use super::adapt::{Addition, Deletion};
 use super::distribution::GaussianMixture;
 use super::MixtureConfig;
 use crate::algorithm::{Batch, UpdateReport};
-use crate::empowered::empowered_update_with_reference;
 use crate::error::Error;
 use crate::gaussian::Gaussian;
 use crate::outcome::OutcomeSpace;
@@ -69,7 +68,10 @@ const SPLIT_TOLERANCE: f64 = 1e-9;
 /// from component `labels[i]` (the offline entry point).
 ///
 /// `reference` is the covariance floor's reference Σ₀ (the initial distribution);
-/// `last_add` the iteration of the last add, for the add interval.
+/// `last_add` the iteration of the last add, for the add interval. With a diversity
+/// target (`config.empowered.target_outcome_entropy` or `target_outcome_std`) the dual's
+/// β is found as the multiplier of H_w(O) ≥ h* on the joint samples, the search starting
+/// from `config.empowered.beta`, and [`UpdateReport::target`] reports it.
 ///
 /// ```
 /// use empowered::mixture::{mixture_update, GaussianMixture, MixtureConfig};
@@ -95,6 +97,24 @@ pub fn mixture_update(
     iteration: usize,
     last_add: Option<usize>,
 ) -> Result<MixtureUpdate, Error> {
+    let beta_start = config.empowered.beta;
+    let step = (iteration, last_add, beta_start);
+    mixture_update_from(mix, reference, batch, labels, config, space, step)
+}
+
+/// [`mixture_update`] with the target's search for β started from `beta_start` (reward
+/// units): `step` is (iteration, last add, β start).
+/// [`MixtureEmpoweredSkills`](super::MixtureEmpoweredSkills) passes the last update's β,
+/// as [`EmpoweredSkills`](crate::EmpoweredSkills) does.
+pub(crate) fn mixture_update_from(
+    mix: &GaussianMixture,
+    reference: &Gaussian,
+    batch: &Batch<'_>,
+    labels: &[usize],
+    config: &MixtureConfig,
+    space: &OutcomeSpace,
+    (iteration, last_add, beta_start): (usize, Option<usize>, f64),
+) -> Result<MixtureUpdate, Error> {
     config.validate()?;
     let n = batch.thetas.len();
     crate::error::check_len("labels", n, labels.len())?;
@@ -107,13 +127,16 @@ pub fn mixture_update(
     }
     // The dual over the joint samples is the Empowered Skills dual: (component, θ) does
     // not enter it, only the rewards and outcomes do. Its single-Gaussian fit is not used.
-    let es = empowered_update_with_reference(
+    // A diversity target's search for β runs on this dual as on the plain one: every
+    // candidate β is a fixed-β solve of it, so the chosen weights keep the sample KL ≤ ε.
+    let es = crate::empowered::update(
         &mix.components()[0],
         reference,
         batch,
         &config.empowered,
         space,
         iteration,
+        beta_start,
     )?;
     let mut update = es.report;
     let p = update.weights.clone();

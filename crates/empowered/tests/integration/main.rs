@@ -9,6 +9,7 @@ mod contextual_refined;
 mod dual;
 mod inverse;
 mod mixture;
+mod mixture_target;
 mod more;
 mod refined_quadrature;
 mod state_serde;
