@@ -236,7 +236,8 @@ impl SkillLibrary {
     }
     #[staticmethod]
     fn _from_state(state: &[u8]) -> PyResult<Self> {
-        let invalid = |e: &dyn std::fmt::Display| value_error(format!("invalid pickled state: {e}"));
+        let invalid =
+            |e: &dyn std::fmt::Display| value_error(format!("invalid pickled state: {e}"));
         let text = std::str::from_utf8(state).map_err(|e| invalid(&e))?;
         let inner = RsSkillLibrary::from_json(text).map_err(|e| invalid(&e))?;
         Ok(SkillLibrary { inner })
