@@ -270,7 +270,8 @@ pub fn simulate(
             shoulder = next_shoulder;
             moved = drifted + drift(k);
             let gap = near_disc + travel + moved;
-            active = !far && !((ball.position - anchor).norm_squared() > gap * gap && tame(k + 1));
+            let anchor_far = (ball.position - anchor).norm_squared() > gap * gap && tame(k + 1);
+            active = !(far || anchor_far);
         }
         let motion = if active {
             let start = racket.unwrap_or_else(|| state_at(k));
