@@ -2,8 +2,10 @@
 # Criterion medians of one bench before and after the working tree's changes, measured in
 # one run so that both see the same machine load: the sources under crates/ that differ
 # from BASE are swapped to BASE's versions, built and measured (--save-baseline old), then
-# swapped back, built and measured (--save-baseline new). The load average is printed
-# before and after each measurement.
+# swapped back, built and measured (--save-baseline after: criterion 0.5 keeps its current
+# run in a directory called `new`, and saving a baseline of that name truncates its
+# estimates). The load average is printed before and after each measurement, and the
+# medians at the end.
 # Usage: benches/compare/before_after.sh BASE PACKAGE BENCH [criterion filter]
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -37,4 +39,15 @@ measure() {
 measure old
 restore
 trap - EXIT
-measure new
+measure after
+for dir in target/criterion/*/*/after target/criterion/*/after; do
+    [ -f "$dir/estimates.json" ] || continue
+    bench=$(dirname "$dir")
+    [ -f "$bench/old/estimates.json" ] || continue
+    python3 - "$bench" <<'PY'
+import json, sys
+b = sys.argv[1]
+m = [json.load(open(f"{b}/{v}/estimates.json"))["median"]["point_estimate"] for v in ("old", "after")]
+print(f"{b.removeprefix('target/criterion/')}: median {m[0] / 1e3:.1f} µs → {m[1] / 1e3:.1f} µs, {m[0] / m[1]:.2f}×")
+PY
+done

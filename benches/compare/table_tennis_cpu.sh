@@ -3,7 +3,8 @@
 # working tree's changes: the integration test `table_tennis_digest` (4,000 rollouts and
 # 400 traces with their digests checked), built from BASE's sources and from the working
 # tree's, run alternately ROUNDS times. Task-clock counts only the process's own CPU time,
-# so a loaded machine inflates it far less than wall time.
+# so a loaded machine inflates it less than wall time (this machine's perf has no hardware
+# counters; `valgrind --tool=callgrind` on the two binaries counts instructions).
 # Usage: benches/compare/table_tennis_cpu.sh BASE [ROUNDS, default 5]
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -29,8 +30,9 @@ trap - EXIT
 cp "$(build)" "$out/new"
 for i in $(seq "$rounds"); do
     for v in old new; do
-        perf stat -x, -e task-clock,instructions:u,cycles:u -o "$out/$v.$i" \
+        perf stat -x, -e task-clock -o "$out/$v.$i" \
             "$out/$v" table_tennis_digest --test-threads 1 >/dev/null
-        echo "$v round $i load $(cut -d' ' -f1 /proc/loadavg): $(cut -d, -f1,3 "$out/$v.$i" | grep -v '^#' | tr '\n' ' ')"
+        echo "$v round $i load $(cut -d' ' -f1 /proc/loadavg): $(grep task-clock "$out/$v.$i" | cut -d, -f1) ms"
     done
 done
+echo "binaries (for callgrind): $out/old $out/new"
