@@ -268,7 +268,10 @@ class Reaching(Task):
 
 class TableTennis(Task):
     """Robot table tennis of the thesis's section 5.2. Keywords: the fields of
-    ``TableTennisConfig`` (``outcome="landing_point"`` or ``"impact_speed"``, ...)."""
+    ``TableTennisConfig`` (``outcome="landing_point"`` or ``"impact_speed"``, ...).
+    The landing reward: ``reward_shape="offset"`` (default, ``20·c/(d + c)`` with
+    ``reward_offset`` c, 2 m; 0.05 m gives ``min(1/(d + 0.05), 20)``) or ``"capped"``
+    (``20·min(1, c/d)`` with ``reward_cap_radius`` c, 0.1 m)."""
 
     def __init__(self, **config: Any) -> None: ...
 

@@ -2,7 +2,8 @@
 
 ``Reaching(**config)`` is the 5-link planar arm of section 5.1, ``TableTennis(**config)``
 the 9-DoF robot table tennis of section 5.2 (``outcome="landing_point"`` or
-``"impact_speed"``), both subclasses of :class:`Task`. Keyword arguments are the fields
+``"impact_speed"``; ``reward_shape="offset"`` or ``"capped"`` with ``reward_cap_radius``),
+both subclasses of :class:`Task`. Keyword arguments are the fields
 of the Rust ``ReachingConfig`` / ``TableTennisConfig``; unknown names raise ``ValueError``.
 
 ``task.rollouts(thetas, seed=0, iteration=0, start=0)`` runs every row in parallel with

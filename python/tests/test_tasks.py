@@ -39,6 +39,38 @@ def test_table_tennis_outcomes(tasks):
         em.tasks.TableTennis(outcome="spin")
 
 
+def test_table_tennis_reward_shape_keywords():
+    default = em.tasks.TableTennis()
+    capped = em.tasks.TableTennis(reward_shape="capped", reward_cap_radius=0.1)
+    assert default.config["reward_shape"] == "offset"
+    assert capped.config["reward_shape"] == "capped" and capped.config["reward_cap_radius"] == 0.1
+    # The imitated stroke lands within millimetres of the target: the full reward when
+    # capped, slightly less with the default offset c = 2 m.
+    r_capped, o_capped = capped.rollout(capped.initial_mean)
+    r_default, o_default = default.rollout(default.initial_mean)
+    assert r_capped == 20.0
+    assert 19.9 < r_default < 20.0
+    np.testing.assert_array_equal(o_capped, o_default)
+    # Beyond the radius the capped reward is 20·c/d of the landing distance d.
+    thetas = default.initial_distribution().sample(24, seed=5)
+    rewards, outcomes = capped.rollouts(thetas, seed=1)
+    d = np.hypot(outcomes[:, 0] - 0.45, outcomes[:, 1] - 1.15)
+    landed = rewards > 0
+    expected = np.where(d <= 0.1, 20.0, 2.0 / d)
+    np.testing.assert_allclose(rewards[landed], expected[landed], rtol=1e-12)
+    assert (d[landed] > 0.1).any()
+    again = pickle.loads(pickle.dumps(capped))
+    assert again.config == capped.config
+
+
+def test_table_tennis_reward_shape_errors():
+    with pytest.raises(ValueError, match="unknown variant `flat`"):
+        em.tasks.TableTennis(reward_shape="flat")
+    for c in (0.0, -0.1, float("nan")):
+        with pytest.raises(ValueError, match="reward_cap_radius"):
+            em.tasks.TableTennis(reward_shape="capped", reward_cap_radius=c)
+
+
 @pytest.mark.parametrize("name", ["reaching", "landing", "speed"])
 def test_rollouts_match_rollout_and_chunks(tasks, name):
     t = tasks[name]

@@ -187,8 +187,17 @@ pub struct MixtureSpec {
     /// KL bound ε; defaults to the experiment's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub epsilon: Option<f64>,
-    /// Outcome-entropy weight β (required).
+    /// Outcome-entropy weight β (required). With a diversity target it is only the first
+    /// update's starting guess for the β the target needs.
     pub beta: f64,
+    /// A diversity target in nats on the joint samples' outcomes
+    /// (`EmpoweredConfig::target_outcome_entropy`). Excludes `target_outcome_std`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_outcome_entropy: Option<f64>,
+    /// A diversity target as one spread per outcome dimension, in outcome units
+    /// (`EmpoweredConfig::target_outcome_std`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_outcome_std: Option<Vec<f64>>,
     /// Components K₀ at the start (default 1).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub components: Option<usize>,
@@ -326,9 +335,12 @@ impl AlgorithmSpec {
                 target_label(s.target_outcome_entropy, s.target_outcome_std.as_deref())
                     .unwrap_or_else(|| format!("β={}", s.beta))
             ),
-            AlgorithmSpec::MixtureEmpowered(s) => {
-                format!("mES K₀={} β={}", s.components.unwrap_or(1), s.beta)
-            }
+            AlgorithmSpec::MixtureEmpowered(s) => format!(
+                "mES K₀={} {}",
+                s.components.unwrap_or(1),
+                target_label(s.target_outcome_entropy, s.target_outcome_std.as_deref())
+                    .unwrap_or_else(|| format!("β={}", s.beta))
+            ),
         }
     }
 
@@ -339,6 +351,9 @@ impl AlgorithmSpec {
                 s.target_outcome_entropy.is_some() || s.target_outcome_std.is_some()
             }
             AlgorithmSpec::ContextualEmpowered(s) => {
+                s.target_outcome_entropy.is_some() || s.target_outcome_std.is_some()
+            }
+            AlgorithmSpec::MixtureEmpowered(s) => {
                 s.target_outcome_entropy.is_some() || s.target_outcome_std.is_some()
             }
             _ => false,
@@ -429,6 +444,8 @@ impl AlgorithmSpec {
                     empowered: EmpoweredConfig {
                         epsilon: eps(s.epsilon),
                         beta: s.beta,
+                        target_outcome_entropy: s.target_outcome_entropy,
+                        target_outcome_std: s.target_outcome_std.clone(),
                         population_size: d.samples,
                         seed,
                         quadrature: s.quadrature.unwrap_or_default(),
@@ -676,6 +693,22 @@ mod tests {
             panic!("contextual Empowered Skills")
         };
         assert_eq!(c.target_outcome_entropy, Some(-3.0));
+        let mix: AlgorithmSpec = toml::from_str(
+            "algorithm = \"mixture-empowered\"\nbeta = 0.5\ncomponents = 4\ntarget_outcome_std = [4.95, 4.95]",
+        )
+        .unwrap();
+        assert!(mix.has_target());
+        assert_eq!(mix.default_label(), "mES K₀=4 σ*=4.95");
+        let AlgorithmConfig::MixtureEmpowered(c) = mix.config(&d(), 0) else {
+            panic!("mixture Empowered Skills")
+        };
+        assert_eq!(c.empowered.target_outcome_std, Some(vec![4.95, 4.95]));
+        assert_eq!(c.empowered.beta, 0.5);
+        let plain: AlgorithmSpec =
+            toml::from_str("algorithm = \"mixture-empowered\"\nbeta = 1.0\ncomponents = 4")
+                .unwrap();
+        assert!(!plain.has_target());
+        assert_eq!(plain.default_label(), "mES K₀=4 β=1");
     }
 
     #[test]

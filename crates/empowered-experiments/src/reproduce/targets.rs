@@ -53,6 +53,12 @@ pub fn target_of(spec: &AlgorithmSpec) -> Option<f64> {
             (Some(s), _) => entropy_of_std(s).ok(),
             (None, h) => h,
         },
+        AlgorithmSpec::MixtureEmpowered(e) => {
+            match (&e.target_outcome_std, e.target_outcome_entropy) {
+                (Some(s), _) => entropy_of_std(s).ok(),
+                (None, h) => h,
+            }
+        }
         _ => None,
     }
 }
@@ -156,7 +162,9 @@ pub fn target_table<Tr>(
         "\n## Diversity targets beside the β rows\n\nA target setting states a spread σ* per outcome dimension (converted to h* = {dim}·ln(σ*·√(2πe)) nats) and finds β in every update as the multiplier of H(O) ≥ h* (`docs/diversity-target.md`). Achieved spread: the σ of an isotropic Gaussian with the final policy's outcome entropy, mean over trials. β needed: per trial the median β of its last {LAST_UPDATES} updates, median and range over trials. Met: trials whose final outcome entropy lies within {TARGET_TOLERANCE} nats of h*. At target: the share of all updates whose reweighted batch met h* (the rest were out of reach within the KL step).\n\n| setting | h* [nats] | outcome entropy | achieved spread [{unit}] | β needed | met | at target | average reward |\n|---|---|---|---|---|---|---|---|\n"
     );
     for (i, s) in results.config.settings.iter().enumerate() {
-        let AlgorithmSpec::Empowered(e) = &s.algorithm else {
+        let (AlgorithmSpec::Empowered(_) | AlgorithmSpec::MixtureEmpowered(_), Some(beta)) =
+            (&s.algorithm, s.algorithm.beta())
+        else {
             continue;
         };
         let sum = &results.summaries[i];
@@ -167,7 +175,7 @@ pub fn target_table<Tr>(
                 sum.label,
                 fmt(&sum.outcome_entropy, 2),
                 sig(spread),
-                e.beta,
+                beta,
                 fmt(&sum.mean_reward, 2)
             )),
             Some(r) => {

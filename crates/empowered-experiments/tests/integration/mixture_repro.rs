@@ -21,6 +21,8 @@ fn tiny_mixture_reproduction_writes_both_parts_and_resumes() {
     for needle in [
         "| REPS |",
         "| mES K₀=4 β=1 |",
+        "| mES K₀=4 σ*=4.95 |",
+        "## Diversity targets beside the β rows",
         "## The inverse term on table tennis",
         "| β=[2.5, -2.5] on [[0, 1], [2]] |",
         "every update's sample KL",
@@ -33,10 +35,16 @@ fn tiny_mixture_reproduction_writes_both_parts_and_resumes() {
         "fig_mixture_end_effectors.png",
         "fig_mixture_postures.png",
         "fig_mixture_components.png",
+        "fig_mixture_target.png",
     ] {
         assert!(out.join(fig).exists(), "{fig}");
     }
     assert_eq!(inverse::config(&opts).trials, 2);
+    let ids: Vec<&str> = report.claims.iter().map(|c| c.id.as_str()).collect();
+    assert!(
+        ids.contains(&"mixture.target.mes_k__4_sigma_4.95"),
+        "{ids:?}"
+    );
     let again = mixture::reproduce(&ReproduceOptions {
         resume: true,
         ..opts

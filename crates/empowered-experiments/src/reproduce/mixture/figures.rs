@@ -182,5 +182,10 @@ pub(super) fn figures(
                 .png,
         );
     }
+    written.extend(crate::reproduce::targets::target_figure(
+        &r.plain(),
+        "Diversity target on the four-goal arm: β and the outcome entropy over the iterations",
+        &out.join("fig_mixture_target"),
+    )?);
     Ok(written)
 }

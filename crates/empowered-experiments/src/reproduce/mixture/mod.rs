@@ -6,6 +6,11 @@
 //! β = 1, one nat of outcome entropy worth the reward of one squared link length (the
 //! reward's scale); 100 samples per iteration (twice the thesis's 50, since the
 //! components share a batch); the mixture's add/delete rules at their defaults.
+//!
+//! One diversity-target row follows them (last, so that the other rows keep their
+//! streams): mixture Empowered Skills from K₀ = 4 with `target_outcome_std` =
+//! [`goal_spread`] of the task's goals, the spread of equal mass on every goal
+//! ([`target_setting`]).
 
 use empowered::mixture::Adaptation;
 
@@ -39,11 +44,55 @@ fn mixture_setting(k0: usize) -> SettingSpec {
     SettingSpec::new(AlgorithmSpec::MixtureEmpowered(MixtureSpec {
         epsilon: None,
         beta: BETA,
+        target_outcome_entropy: None,
+        target_outcome_std: None,
         components: Some(k0),
         adaptation: Some(Adaptation::default()),
         quadrature: None,
         outcome_groups: None,
     }))
+}
+
+/// The per-coordinate standard deviation of equal mass on each of `goals`: the target
+/// spread of the diversity-target row, stated by this rule before its first run (the
+/// spread of outcomes that cover every goal, whatever the reward).
+///
+/// ```
+/// use empowered_experiments::reproduce::mixture::goal_spread;
+/// let s = goal_spread(&[[7.0, 0.0], [0.0, 7.0], [-7.0, 0.0], [0.0, -7.0]]);
+/// assert!((s[0] - 24.5f64.sqrt()).abs() < 1e-12 && (s[1] - s[0]).abs() < 1e-12);
+/// ```
+pub fn goal_spread(goals: &[[f64; 2]]) -> Vec<f64> {
+    let n = goals.len().max(1) as f64;
+    (0..2)
+        .map(|j| {
+            let m = goals.iter().map(|g| g[j]).sum::<f64>() / n;
+            (goals.iter().map(|g| (g[j] - m).powi(2)).sum::<f64>() / n).sqrt()
+        })
+        .collect()
+}
+
+/// Mixture Empowered Skills from K₀ = 4 with the diversity target `std` (one spread per
+/// outcome coordinate); β starts at 0, so the first search starts at one reward
+/// standard deviation, as in the other reproductions' target rows.
+pub fn target_setting(std: Vec<f64>) -> SettingSpec {
+    // The label rounds the spread (√24.5 for the default goals) to the table's digits.
+    let label = match std.first() {
+        Some(s0) if std.iter().all(|s| s == s0) => format!("mES K₀=4 σ*={s0:.2}"),
+        _ => format!("mES K₀=4 σ*={std:.2?}"),
+    };
+    let mut setting = SettingSpec::new(AlgorithmSpec::MixtureEmpowered(MixtureSpec {
+        epsilon: None,
+        beta: 0.0,
+        target_outcome_entropy: None,
+        target_outcome_std: Some(std),
+        components: Some(4),
+        adaptation: Some(Adaptation::default()),
+        quadrature: None,
+        outcome_groups: None,
+    }));
+    setting.label = Some(label);
+    setting
 }
 
 /// The experiment's configuration.
@@ -61,6 +110,9 @@ pub fn config(opts: &ReproduceOptions) -> ExperimentConfig {
             SettingSpec::new(AlgorithmSpec::Empowered(EmpoweredSpec::new(BETA))),
             mixture_setting(1),
             mixture_setting(4),
+            target_setting(goal_spread(
+                &empowered_tasks::FourGoalArmConfig::default().goals,
+            )),
         ],
         final_samples: 200,
         budget: Default::default(),
@@ -208,6 +260,10 @@ fn claims(results: &[MixtureResults]) -> Vec<Claim> {
         .number("largest", worst_joint)
         .holds(worst_joint <= eps * (1.0 + 1e-9)),
     );
+    out.extend(crate::reproduce::targets::target_claims(
+        &r.plain(),
+        "mixture",
+    ));
     out.push(converged_claim_of("mixture.dual-converged", &r.summaries));
     if let Some(inv) = inverse_part(results) {
         out.extend(inverse::claims(inv));
@@ -292,6 +348,11 @@ fn tables(results: &[MixtureResults], claims: &[Claim]) -> String {
             ups.len()
         ));
     }
+    t.push_str(&crate::reproduce::targets::target_table(
+        &r.plain(),
+        2,
+        (1.0, "link lengths"),
+    ));
     if let Some(inv) = inverse_part(results) {
         t.push_str(&inverse::table(inv));
         t.push_str("\nNotes:\n\n");

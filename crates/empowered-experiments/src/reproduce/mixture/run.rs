@@ -86,6 +86,23 @@ pub struct ArmResults {
     pub resumed: usize,
 }
 
+impl ArmResults {
+    /// The trials without the mixtures' own records, as every other experiment keeps
+    /// them (for the shared tables and claims, e.g. the diversity targets').
+    pub fn plain(&self) -> crate::experiment::ExperimentResults<FourGoalArmTrace> {
+        crate::experiment::ExperimentResults {
+            config: self.config.clone(),
+            trials: self
+                .trials
+                .iter()
+                .map(|ts| ts.iter().map(|t| t.trial.clone()).collect())
+                .collect(),
+            summaries: self.summaries.clone(),
+            resumed: self.resumed,
+        }
+    }
+}
+
 impl Experiment for ArmResults {
     fn check(config: &ExperimentConfig) -> Result<(), ExperimentError> {
         if config.task.name != "four-goal-arm" {
