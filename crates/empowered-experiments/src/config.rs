@@ -160,6 +160,8 @@ const KEYS: [(&str, &[&str]); 7] = [
         &[
             "epsilon",
             "beta",
+            "target_outcome_entropy",
+            "target_outcome_std",
             "components",
             "adaptation",
             "quadrature",
@@ -478,6 +480,32 @@ mod tests {
         parse("[[settings]]\nalgorithm = \"more\"\n[[settings]]\nalgorithm = \"cmaes\"")
             .validate()
             .unwrap();
+    }
+
+    /// `config.toml` is written by the store and read back on resume and by the report:
+    /// every reproduction's own configuration must survive that trip, whatever keys its
+    /// settings use (a key missing from `KEYS` is refused on the way back).
+    #[test]
+    fn every_reproduction_config_reads_back_from_its_toml() {
+        use crate::reproduce::{
+            contextual, mixture, opponent, reaching, table_tennis, ReproduceOptions,
+        };
+        let opts = ReproduceOptions::new("unused");
+        let mut configs = vec![
+            reaching::reaching_config(&opts),
+            table_tennis::experiment_config(&opts, table_tennis::Experiment::LandingPoint),
+            table_tennis::experiment_config(&opts, table_tennis::Experiment::ImpactSpeed),
+            mixture::config(&opts),
+            mixture::inverse::config(&opts),
+            opponent::experiment_config(&opts),
+        ];
+        configs.extend(contextual::experiment_configs(&opts));
+        for config in configs {
+            let text = toml::to_string_pretty(&config).unwrap();
+            let back = ExperimentConfig::from_toml(&text)
+                .unwrap_or_else(|e| panic!("{}: {e}\n{text}", config.name));
+            assert_eq!(back, config, "{}", config.name);
+        }
     }
 
     #[test]
