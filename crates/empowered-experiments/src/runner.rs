@@ -9,7 +9,7 @@
 use std::collections::BTreeMap;
 use std::time::Instant;
 
-use empowered::metrics::{gaussian_fit_entropy, knn_entropy};
+use empowered::metrics::{gaussian_fit_entropy, knn_entropy, robust_gaussian_fit_entropy};
 use empowered::rng::{derive_seed, domain};
 use empowered::{Batch, BoxRegion, Gaussian, SearchAlgorithm, SolverStatus};
 use empowered_tasks::Task;
@@ -36,6 +36,11 @@ pub struct IterationRecord {
     /// Kozachenko–Leonenko (k = 3) entropy estimate of the batch's outcomes.
     #[serde(with = "crate::nan_as_null")]
     pub outcome_entropy_knn: f64,
+    /// Entropy of the Gaussian fitted robustly to the batch's outcomes
+    /// (`empowered::metrics::robust_gaussian_fit_entropy`, uniform weights): the measure
+    /// of a diversity target. `None` in logs written before it existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outcome_entropy_robust: Option<f64>,
     /// Mean reward of the batch.
     #[serde(with = "crate::nan_as_null")]
     pub mean_reward: f64,
@@ -79,6 +84,15 @@ pub struct IterationRecord {
     pub target: Option<empowered::TargetReport>,
 }
 
+/// The robust fit's entropy of a batch with uniform weights (`None` for fewer than two
+/// outcomes, where no fit exists).
+fn robust_entropy(outcomes: &[Vec<f64>]) -> Option<f64> {
+    (outcomes.len() >= 2).then(|| {
+        let w = vec![1.0 / outcomes.len() as f64; outcomes.len()];
+        robust_gaussian_fit_entropy(outcomes, &w)
+    })
+}
+
 impl IterationRecord {
     /// A record of a batch's metrics, before its update.
     pub fn of_batch(
@@ -94,6 +108,7 @@ impl IterationRecord {
             policy_entropy,
             outcome_entropy: gaussian_fit_entropy(outcomes),
             outcome_entropy_knn: knn_entropy(outcomes, 3),
+            outcome_entropy_robust: robust_entropy(outcomes),
             mean_reward: rewards.iter().sum::<f64>() / n,
             max_reward: rewards.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
             kl: None,

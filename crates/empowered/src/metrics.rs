@@ -178,6 +178,127 @@ pub fn convex_hull_area(points: &[[f64; 2]]) -> f64 {
     0.5 * twice.abs()
 }
 
+/// The χ² probability up to which [`robust_gaussian_fit_entropy`] keeps a point: the
+/// conventional level of the reweighting step of the MCD (Rousseeuw & Van Driessen, 1999).
+pub const ROBUST_FIT_QUANTILE: f64 = 0.975;
+
+/// The weighted Gaussian fit: mean Σ w_i o_i / Σ w_i and covariance
+/// Σ w_i (o_i − ō)(o_i − ō)ᵀ / (1 − Σ w_i²) with w normalised, the normalisation of the
+/// policy's weighted fit (uniform weights give the unbiased covariance). `None` when no
+/// weight is positive.
+fn weighted_fit(points: &[Vec<f64>], weights: &[f64]) -> Option<(Vec<f64>, DMatrix<f64>)> {
+    let d = points.first()?.len();
+    let total: f64 = weights.iter().filter(|w| **w > 0.0).sum();
+    if !(total > 0.0) {
+        return None;
+    }
+    let w: Vec<f64> = weights.iter().map(|w| w.max(0.0) / total).collect();
+    let mut mean = vec![0.0; d];
+    for (o, wi) in points.iter().zip(&w) {
+        for (m, x) in mean.iter_mut().zip(o) {
+            *m += wi * x;
+        }
+    }
+    let mut cov = DMatrix::<f64>::zeros(d, d);
+    for (o, wi) in points.iter().zip(&w) {
+        for r in 0..d {
+            for c in 0..d {
+                cov[(r, c)] += wi * (o[r] - mean[r]) * (o[c] - mean[c]);
+            }
+        }
+    }
+    let z = 1.0 - w.iter().map(|v| v * v).sum::<f64>();
+    if z > 1e-12 {
+        cov /= z;
+    }
+    Some((mean, cov))
+}
+
+fn entropy_of_cov(cov: &DMatrix<f64>) -> f64 {
+    let log_det: f64 = cov
+        .symmetric_eigenvalues()
+        .iter()
+        .map(|v| v.max(1e-300).ln())
+        .sum();
+    0.5 * (cov.nrows() as f64 * (1.0 + LN_2PI) + log_det)
+}
+
+/// Differential entropy (nats) of the Gaussian fitted to weighted points (see
+/// [`robust_gaussian_fit_entropy`] for the normalisation); −∞ without positive weight.
+///
+/// ```
+/// use empowered::metrics::{gaussian_fit_entropy, weighted_gaussian_fit_entropy};
+/// let pts: Vec<Vec<f64>> = (0..40).map(|i| vec![(i as f64 * 0.618).fract(), (i as f64 * 0.382).fract()]).collect();
+/// let h = weighted_gaussian_fit_entropy(&pts, &vec![1.0 / 40.0; 40]);
+/// assert!((h - gaussian_fit_entropy(&pts)).abs() < 1e-12);
+/// ```
+pub fn weighted_gaussian_fit_entropy(points: &[Vec<f64>], weights: &[f64]) -> f64 {
+    weighted_fit(points, weights).map_or(f64::NEG_INFINITY, |(_, cov)| entropy_of_cov(&cov))
+}
+
+/// Differential entropy (nats) of a Gaussian fitted robustly to weighted points: the
+/// one-step reweighted fit.
+///
+/// First the weighted fit (mean ō, covariance C normalised by 1 − Σ w_i², w summing to
+/// one); then every point whose squared Mahalanobis distance (o_i − ō)ᵀC⁻¹(o_i − ō)
+/// exceeds q = χ²_d([`ROBUST_FIT_QUANTILE`]) is dropped, the rest are fitted again with
+/// their weights renormalised, and the covariance is scaled by the Gaussian consistency
+/// factor α / F_{χ²_{d+2}}(q), which undoes the shrinkage that cutting a Gaussian's tails
+/// at q causes. On Gaussian points it estimates the same entropy as the plain fit; a few
+/// points far from the rest (failed rollouts, whose outcomes sit on the region's border)
+/// no longer decide it: in the plain fit one point of weight w at distance D from a
+/// cloud of spread σ adds ½·ln(1 + w·D²/σ²) nats per direction. A singular first fit is
+/// kept as it is.
+///
+/// ```
+/// use empowered::metrics::{robust_gaussian_fit_entropy, weighted_gaussian_fit_entropy};
+/// // 49 points in a 1 cm cloud and one failed rollout 1 m away.
+/// let mut pts: Vec<Vec<f64>> = (0..49)
+///     .map(|i| vec![0.01 * ((i as f64 * 0.618).fract() - 0.5), 0.01 * ((i as f64 * 0.382).fract() - 0.5)])
+///     .collect();
+/// pts.push(vec![1.0, 1.0]);
+/// let w = vec![1.0 / 50.0; 50];
+/// let plain = weighted_gaussian_fit_entropy(&pts, &w);
+/// let robust = robust_gaussian_fit_entropy(&pts, &w);
+/// let cloud = weighted_gaussian_fit_entropy(&pts[..49], &w[..49]);
+/// assert!(plain - cloud > 5.0);
+/// assert!((robust - cloud).abs() < 0.3);
+/// ```
+pub fn robust_gaussian_fit_entropy(points: &[Vec<f64>], weights: &[f64]) -> f64 {
+    let Some((mean, cov)) = weighted_fit(points, weights) else {
+        return f64::NEG_INFINITY;
+    };
+    let d = cov.nrows();
+    let Some(chol) = cov.clone().cholesky() else {
+        return entropy_of_cov(&cov);
+    };
+    let (q, factor) = robust_cut(d);
+    let kept: Vec<f64> = points
+        .iter()
+        .zip(weights)
+        .map(|(o, &w)| {
+            let x = nalgebra::DVector::from_iterator(d, o.iter().zip(&mean).map(|(a, m)| a - m));
+            let y = chol.l().solve_lower_triangular(&x);
+            match y {
+                Some(y) if y.norm_squared() <= q => w.max(0.0),
+                _ => 0.0,
+            }
+        })
+        .collect();
+    match weighted_fit(points, &kept) {
+        Some((_, c)) => entropy_of_cov(&(c * factor)),
+        None => entropy_of_cov(&cov),
+    }
+}
+
+/// The cut-off q = χ²_d(α) and the consistency factor α / F_{χ²_{d+2}}(q) for dimension d.
+fn robust_cut(d: usize) -> (f64, f64) {
+    let a = d as f64 / 2.0;
+    let q = 2.0 * puruspe::invgammp(ROBUST_FIT_QUANTILE, a);
+    let factor = ROBUST_FIT_QUANTILE / puruspe::gammp(a + 1.0, q / 2.0);
+    (q, factor)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -206,5 +327,49 @@ mod tests {
         let pts = vec![vec![1.0, 1.0]; 10];
         assert!(gaussian_fit_entropy(&pts).is_finite());
         assert!(knn_entropy(&pts, 3).is_finite());
+    }
+
+    #[test]
+    fn robust_cut_matches_the_closed_form_in_two_dimensions() {
+        // χ²₂ is exponential: q = −2 ln(1 − α); F_{χ²₄}(q) = 1 − e^{−q/2}(1 + q/2).
+        let (q, factor) = robust_cut(2);
+        let q2 = -2.0 * (1.0 - ROBUST_FIT_QUANTILE).ln();
+        assert!((q - q2).abs() < 1e-9, "{q} {q2}");
+        let f4 = 1.0 - (-q2 / 2.0).exp() * (1.0 + q2 / 2.0);
+        assert!((factor - ROBUST_FIT_QUANTILE / f4).abs() < 1e-9);
+    }
+
+    #[test]
+    fn robust_fit_is_consistent_on_gaussian_samples() {
+        for (d, seed) in [(1usize, 1u64), (2, 2), (3, 3)] {
+            let rows: Vec<Vec<f64>> = (0..d)
+                .map(|r| (0..d).map(|c| if r == c { 1.0 + r as f64 } else { 0.3 }).collect())
+                .collect();
+            let g = Gaussian::from_rows(vec![0.5; d], &rows).unwrap();
+            let mut r = stream(seed, &[]);
+            let pts: Vec<Vec<f64>> = (0..20_000).map(|_| g.sample(&mut r)).collect();
+            let w = vec![1.0 / 20_000.0; 20_000];
+            let h = robust_gaussian_fit_entropy(&pts, &w);
+            assert!((h - g.entropy()).abs() < 0.03, "d = {d}: {h} against {}", g.entropy());
+        }
+    }
+
+    #[test]
+    fn robust_fit_ignores_zero_weights_and_far_points() {
+        let g = Gaussian::isotropic(vec![0.0, 0.0], 1e-4).unwrap();
+        let mut r = stream(7, &[]);
+        let mut pts: Vec<Vec<f64>> = (0..200).map(|_| g.sample(&mut r)).collect();
+        let mut w = vec![1.0; 200];
+        let cloud = robust_gaussian_fit_entropy(&pts, &w);
+        // Two failed rollouts on the border, one with weight, one without.
+        pts.push(vec![1.0, -1.0]);
+        w.push(2.0);
+        pts.push(vec![-1.0, 1.0]);
+        w.push(0.0);
+        let with = robust_gaussian_fit_entropy(&pts, &w);
+        assert!((with - cloud).abs() < 0.05, "{with} {cloud}");
+        // The plain fit: ½·ln(1 + w·D²/σ²) ≈ 2.6 nats along (1, −1), w = 2/202, D² = 2.
+        assert!(weighted_gaussian_fit_entropy(&pts, &w) - cloud > 2.0);
+        assert_eq!(robust_gaussian_fit_entropy(&pts, &vec![0.0; 202]), f64::NEG_INFINITY);
     }
 }

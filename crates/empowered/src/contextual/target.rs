@@ -76,8 +76,7 @@ pub fn conditional_outcome_entropy(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::empowered::target::weighted_outcome_entropy;
-    use crate::outcome::{BoxRegion, OutcomeSpace};
+    use crate::metrics::weighted_gaussian_fit_entropy;
 
     #[test]
     fn a_constant_context_gives_the_plain_entropy() {
@@ -89,8 +88,7 @@ mod tests {
         let w: Vec<f64> = (0..30).map(|i| 1.0 + (i % 3) as f64).collect();
         let total: f64 = w.iter().sum();
         let w: Vec<f64> = w.iter().map(|v| v / total).collect();
-        let space = OutcomeSpace::Continuous(BoxRegion::new(vec![0.0; 2], vec![1.0; 2]).unwrap());
-        let plain = weighted_outcome_entropy(&outcomes, &w, &space);
+        let plain = weighted_gaussian_fit_entropy(&outcomes, &w);
         let h = conditional_outcome_entropy(&outcomes, &contexts, &w);
         // The rank-deficient fit has one parameter, but the correction counts p = 2.
         let n_eff = 1.0 / w.iter().map(|v| v * v).sum::<f64>();

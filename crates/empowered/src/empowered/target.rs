@@ -211,24 +211,27 @@ pub fn check_target_for_space(
     Ok(())
 }
 
-/// The entropy H_w(O) of the reweighted outcomes (weights sum to 1).
+/// The entropy H_w(O) of the reweighted outcomes (weights sum to 1), the measure of a
+/// diversity target.
 ///
-/// Continuous outcomes: ½·ln det(2πe·C_w) with the weighted mean and the unbiased
-/// weighted covariance C_w = Σ w_i (o_i − ō)(o_i − ō)ᵀ / (1 − Σ w_i²), the normalisation
-/// of the policy's weighted fit (uniform weights give the experiments' outcome entropy
-/// exactly). Its eigenvalues are floored at 1e-300, as in
-/// [`gaussian_fit_entropy`](crate::metrics::gaussian_fit_entropy), so collapsed weights
-/// give a very negative but finite number. Finite outcomes: −Σ_c p_c ln p_c with p_c the
-/// weight on category c.
+/// Continuous outcomes: the entropy of the Gaussian fitted robustly to the weighted
+/// outcomes ([`robust_gaussian_fit_entropy`](crate::metrics::robust_gaussian_fit_entropy):
+/// the weighted fit with the policy's normalisation 1 − Σ w_i², points beyond the χ²
+/// 97.5 % quantile of its Mahalanobis distance dropped, refitted, and scaled by the
+/// Gaussian consistency factor). On Gaussian outcomes it estimates what the plain fit
+/// does; a failed rollout far from the rest cannot meet a target by itself
+/// (`docs/diversity-target.md`, §1). Finite outcomes: −Σ_c p_c ln p_c with p_c the weight
+/// on category c.
 ///
 /// ```
 /// use empowered::empowered::target::weighted_outcome_entropy;
-/// use empowered::metrics::gaussian_fit_entropy;
+/// use empowered::metrics::robust_gaussian_fit_entropy;
 /// use empowered::outcome::{BoxRegion, OutcomeSpace};
 /// let pts: Vec<Vec<f64>> = (0..40).map(|i| vec![(i as f64 * 0.618).fract(), (i as f64 * 0.382).fract()]).collect();
+/// let w = vec![1.0 / 40.0; 40];
 /// let space = OutcomeSpace::Continuous(BoxRegion::new(vec![0.0; 2], vec![1.0; 2]).unwrap());
-/// let h = weighted_outcome_entropy(&pts, &vec![1.0 / 40.0; 40], &space);
-/// assert!((h - gaussian_fit_entropy(&pts)).abs() < 1e-12);
+/// let h = weighted_outcome_entropy(&pts, &w, &space);
+/// assert_eq!(h, robust_gaussian_fit_entropy(&pts, &w));
 /// ```
 pub fn weighted_outcome_entropy(
     outcomes: &[Vec<f64>],
@@ -249,34 +252,7 @@ pub fn weighted_outcome_entropy(
                 .map(|v| v * v.ln())
                 .sum::<f64>()
         }
-        OutcomeSpace::Continuous(b) => {
-            let d = b.dim();
-            let mut mean = vec![0.0; d];
-            for (o, w) in outcomes.iter().zip(weights) {
-                for (m, x) in mean.iter_mut().zip(o) {
-                    *m += w * x;
-                }
-            }
-            let mut cov = nalgebra::DMatrix::<f64>::zeros(d, d);
-            for (o, w) in outcomes.iter().zip(weights) {
-                for r in 0..d {
-                    for c in 0..d {
-                        cov[(r, c)] += w * (o[r] - mean[r]) * (o[c] - mean[c]);
-                    }
-                }
-            }
-            let sum_w2: f64 = weights.iter().map(|w| w * w).sum();
-            let z = 1.0 - sum_w2;
-            if z > 1e-12 {
-                cov /= z;
-            }
-            let log_det: f64 = cov
-                .symmetric_eigenvalues()
-                .iter()
-                .map(|v| v.max(1e-300).ln())
-                .sum();
-            d as f64 * HALF_LN_2PI_E + 0.5 * log_det
-        }
+        OutcomeSpace::Continuous(_) => crate::metrics::robust_gaussian_fit_entropy(outcomes, weights),
     }
 }
 
