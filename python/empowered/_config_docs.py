@@ -60,7 +60,7 @@ CONFIG_DOCS = {
     'EmpoweredConfig': {
         'epsilon': ('f64', 'KL bound ε (> 0).'),
         'beta': ('f64', "Outcome-entropy weight β (≥ 0), in reward units. β = 0 is exactly REPS. With a diversity target (`target_outcome_entropy` or `target_outcome_std`) β is found in every update, and this value is only the first update's starting guess."),
-        'target_outcome_entropy': ('Option<f64>', "A diversity target in nats: every update maximises the reward subject to the reweighted outcomes' entropy being at least this, with β as the constraint's multiplier (see `crate::empowered::target`). Excludes `target_outcome_std`."),
+        'target_outcome_entropy': ('Option<f64>', "A diversity target in nats: every update maximises the reward subject to the reweighted outcomes' entropy (of a Gaussian fitted robustly to them, see `weighted_outcome_entropy`) being at least this, with β as the constraint's multiplier (see `crate::empowered::target`). Excludes `target_outcome_std`."),
         'target_outcome_std': ('Option<Vec<f64>>', 'A diversity target as one spread σ_j per outcome dimension, in outcome units, converted to the entropy Σ_j ln(σ_j·√(2πe)) of a Gaussian with those spreads. Continuous outcomes only; excludes `target_outcome_entropy`.'),
         'target_search': ('TargetSearch', 'The per-update search for β under a target.'),
         'population_size': ('usize', 'Samples per iteration N (≥ 2).'),

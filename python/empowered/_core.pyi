@@ -150,8 +150,10 @@ class EmpoweredSkills(SearchAlgorithm):
 
     Say how diverse, not which β: ``target_outcome_std=[0.05, 0.05]`` (one spread per
     outcome dimension, outcome units) or ``target_outcome_entropy=h`` (nats) makes every
-    update maximise the reward subject to the reweighted outcomes' entropy ≥ the target,
-    β found per update as the constraint's multiplier; ``report.to_dict()["target"]``
+    update maximise the reward subject to the reweighted outcomes' entropy ≥ the target
+    (of a Gaussian fitted robustly to them: a few failed rollouts far from the rest do not
+    count as spread), β found per update as the constraint's multiplier;
+    ``report.to_dict()["target"]``
     holds the β used and the entropy aimed at. β is in reward units and does not transfer
     between tasks; a spread does."""
 

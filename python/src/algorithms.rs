@@ -321,8 +321,10 @@ algorithm_class!(
     ///
     /// Say how diverse, not which β: `target_outcome_std=[σ₁, …]` (one spread per outcome
     /// dimension, in outcome units) or `target_outcome_entropy=h` (nats) makes every update
-    /// maximise the reward subject to the reweighted outcomes' entropy ≥ the target, with β
-    /// found per update as the constraint's multiplier (each report's `to_dict()["target"]`
+    /// maximise the reward subject to the reweighted outcomes' entropy ≥ the target (the
+    /// entropy of a Gaussian fitted robustly to them, so that a few failed rollouts far
+    /// from the rest do not count as spread), with β found per update as the constraint's
+    /// multiplier (each report's `to_dict()["target"]`
     /// holds the β used and the entropy aimed at). β is in reward units and does not
     /// transfer between tasks; a spread does. Give β when you know its scale for the task.
     EmpoweredSkills(RsEmpowered) {

@@ -81,8 +81,10 @@ pub struct EmpoweredConfig {
     /// every update, and this value is only the first update's starting guess.
     pub beta: f64,
     /// A diversity target in nats: every update maximises the reward subject to the
-    /// reweighted outcomes' entropy being at least this, with β as the constraint's
-    /// multiplier (see [`crate::empowered::target`]). Excludes `target_outcome_std`.
+    /// reweighted outcomes' entropy (of a Gaussian fitted robustly to them, see
+    /// [`weighted_outcome_entropy`](crate::empowered::target::weighted_outcome_entropy))
+    /// being at least this, with β as the constraint's multiplier (see
+    /// [`crate::empowered::target`]). Excludes `target_outcome_std`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub target_outcome_entropy: Option<f64>,
     /// A diversity target as one spread σ_j per outcome dimension, in outcome units,

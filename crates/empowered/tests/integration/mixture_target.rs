@@ -2,7 +2,7 @@
 //! on the joint-sample dual, the KL bounds under it, and the infeasible targets.
 
 use empowered::empowered::target::entropy_of_std;
-use empowered::metrics::gaussian_fit_entropy;
+use empowered::metrics::robust_gaussian_fit_entropy;
 use empowered::mixture::{mixture_update, Adaptation, MixtureConfig, MixtureEmpoweredSkills};
 use empowered::outcome::{BoxRegion, OutcomeSpace};
 use empowered::{Batch, EmpoweredConfig, EmpoweredSkills, Gaussian, SearchAlgorithm};
@@ -53,7 +53,9 @@ fn run(cfg: MixtureConfig, iterations: usize) -> (Vec<empowered::mixture::Mixtur
         reports.push(mix.tell(&Batch::with_outcomes(&thetas, &r, &o)).unwrap());
     }
     let (_, o) = bimodal(&mix.ask());
-    (reports, gaussian_fit_entropy(&o))
+    // In the target's measure, the robust fit with uniform weights.
+    let uniform = vec![1.0 / o.len() as f64; o.len()];
+    (reports, robust_gaussian_fit_entropy(&o, &uniform))
 }
 
 #[test]

@@ -2,7 +2,7 @@
 //! what happens when the target is out of reach or infeasible.
 
 use empowered::empowered::target::{entropy_of_std, weighted_outcome_entropy};
-use empowered::metrics::gaussian_fit_entropy;
+use empowered::metrics::robust_gaussian_fit_entropy;
 use empowered::outcome::{BoxRegion, OutcomeSpace};
 use empowered::{
     empowered_update, Batch, EmpoweredConfig, EmpoweredSkills, Gaussian, SearchAlgorithm,
@@ -44,7 +44,9 @@ fn run(
         );
     }
     let last = es.ask();
-    (reports, gaussian_fit_entropy(&last))
+    // In the target's measure, the robust fit with uniform weights.
+    let uniform = vec![1.0 / last.len() as f64; last.len()];
+    (reports, robust_gaussian_fit_entropy(&last, &uniform))
 }
 
 #[test]
