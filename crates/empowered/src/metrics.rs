@@ -343,14 +343,22 @@ mod tests {
     fn robust_fit_is_consistent_on_gaussian_samples() {
         for (d, seed) in [(1usize, 1u64), (2, 2), (3, 3)] {
             let rows: Vec<Vec<f64>> = (0..d)
-                .map(|r| (0..d).map(|c| if r == c { 1.0 + r as f64 } else { 0.3 }).collect())
+                .map(|r| {
+                    (0..d)
+                        .map(|c| if r == c { 1.0 + r as f64 } else { 0.3 })
+                        .collect()
+                })
                 .collect();
             let g = Gaussian::from_rows(vec![0.5; d], &rows).unwrap();
             let mut r = stream(seed, &[]);
             let pts: Vec<Vec<f64>> = (0..20_000).map(|_| g.sample(&mut r)).collect();
             let w = vec![1.0 / 20_000.0; 20_000];
             let h = robust_gaussian_fit_entropy(&pts, &w);
-            assert!((h - g.entropy()).abs() < 0.03, "d = {d}: {h} against {}", g.entropy());
+            assert!(
+                (h - g.entropy()).abs() < 0.03,
+                "d = {d}: {h} against {}",
+                g.entropy()
+            );
         }
     }
 
@@ -370,6 +378,9 @@ mod tests {
         assert!((with - cloud).abs() < 0.05, "{with} {cloud}");
         // The plain fit: ½·ln(1 + w·D²/σ²) ≈ 2.6 nats along (1, −1), w = 2/202, D² = 2.
         assert!(weighted_gaussian_fit_entropy(&pts, &w) - cloud > 2.0);
-        assert_eq!(robust_gaussian_fit_entropy(&pts, &vec![0.0; 202]), f64::NEG_INFINITY);
+        assert_eq!(
+            robust_gaussian_fit_entropy(&pts, &vec![0.0; 202]),
+            f64::NEG_INFINITY
+        );
     }
 }

@@ -252,7 +252,9 @@ pub fn weighted_outcome_entropy(
                 .map(|v| v * v.ln())
                 .sum::<f64>()
         }
-        OutcomeSpace::Continuous(_) => crate::metrics::robust_gaussian_fit_entropy(outcomes, weights),
+        OutcomeSpace::Continuous(_) => {
+            crate::metrics::robust_gaussian_fit_entropy(outcomes, weights)
+        }
     }
 }
 
