@@ -185,11 +185,11 @@ pub const ROBUST_FIT_QUANTILE: f64 = 0.975;
 /// The weighted Gaussian fit: mean Σ w_i o_i / Σ w_i and covariance
 /// Σ w_i (o_i − ō)(o_i − ō)ᵀ / (1 − Σ w_i²) with w normalised, the normalisation of the
 /// policy's weighted fit (uniform weights give the unbiased covariance). `None` when no
-/// weight is positive.
+/// weight is positive or their sum is not finite.
 fn weighted_fit(points: &[Vec<f64>], weights: &[f64]) -> Option<(Vec<f64>, DMatrix<f64>)> {
     let d = points.first()?.len();
     let total: f64 = weights.iter().filter(|w| **w > 0.0).sum();
-    if !(total > 0.0) {
+    if total <= 0.0 || !total.is_finite() {
         return None;
     }
     let w: Vec<f64> = weights.iter().map(|w| w.max(0.0) / total).collect();
