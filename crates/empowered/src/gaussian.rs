@@ -90,6 +90,45 @@ impl Gaussian {
         Ok(Gaussian { mean, cov, chol })
     }
 
+    /// Builds N(mean, L·Lᵀ) from a lower-triangular factor L with a positive, finite
+    /// diagonal, keeping L as the factor (no refactorisation). Unlike [`Gaussian::new`] it
+    /// accepts a covariance whose condition number is near 1/ε_mach, where a Cholesky
+    /// factorisation of L·Lᵀ can fail in floating point although the matrix is positive
+    /// definite.
+    ///
+    /// ```
+    /// use nalgebra::{DMatrix, DVector};
+    /// use empowered::Gaussian;
+    /// let l = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 1.0, 1e-9]);
+    /// let g = Gaussian::from_cholesky(DVector::zeros(2), l).unwrap();
+    /// assert!(Gaussian::new(DVector::zeros(2), g.cov().clone()).is_err());
+    /// assert!(g.log_det().is_finite());
+    /// ```
+    pub fn from_cholesky(mean: DVector<f64>, l: DMatrix<f64>) -> Result<Self, Error> {
+        let d = mean.len();
+        if d == 0 {
+            return Err(Error::InvalidInput("a Gaussian needs dimension ≥ 1".into()));
+        }
+        if l.nrows() != d || l.ncols() != d {
+            return Err(Error::InvalidInput(format!(
+                "the factor is {}×{}, but the mean has dimension {d}",
+                l.nrows(),
+                l.ncols()
+            )));
+        }
+        check_finite("mean", mean.as_slice())?;
+        check_finite("factor", l.as_slice())?;
+        if l.diagonal().iter().any(|&v| v <= 0.0) {
+            return Err(Error::NotPositiveDefinite(
+                "a diagonal entry of the factor is not positive".into(),
+            ));
+        }
+        let chol = l.lower_triangle();
+        let cov = &chol * chol.transpose();
+        let cov = (&cov + cov.transpose()) * 0.5;
+        Ok(Gaussian { mean, cov, chol })
+    }
+
     /// Builds N(mean, cov) from plain vectors; `cov` is given by rows.
     pub fn from_rows(mean: Vec<f64>, cov: &[Vec<f64>]) -> Result<Self, Error> {
         let d = mean.len();

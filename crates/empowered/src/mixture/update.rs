@@ -325,11 +325,17 @@ fn interpolate(
         .iter()
         .zip(comps)
         .map(|(a, b)| {
+            let mean = a.mean() + (b.mean() - a.mean()) * t;
             let cov = a.cov() * (1.0 - t) + b.cov() * t;
-            Gaussian::new(
-                a.mean() + (b.mean() - a.mean()) * t,
-                (&cov + cov.transpose()) * 0.5,
-            )
+            Gaussian::new(mean.clone(), (&cov + cov.transpose()) * 0.5).or_else(|_| {
+                // A component floored at κ·Σ₀ in some directions and grown in others can
+                // have a condition number near 1/ε_mach, where the Cholesky factorisation
+                // of the interpolated covariance fails in floating point (the mixture on
+                // the arm, seed 2017, at update 851). The interpolated factors are
+                // positive definite by construction; that path is taken only then.
+                let l = a.cholesky_factor() * (1.0 - t) + b.cholesky_factor() * t;
+                Gaussian::from_cholesky(mean, l)
+            })
         })
         .collect::<Result<Vec<_>, _>>()?;
     Ok((wt, ct))
@@ -363,4 +369,41 @@ pub(crate) fn label_by_responsibility(
     thetas: &[Vec<f64>],
 ) -> Result<Vec<usize>, Error> {
     thetas.iter().map(|t| mix.most_responsible(t)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, DVector};
+
+    fn factor(a: f64, b: f64) -> Gaussian {
+        let l = DMatrix::from_row_slice(2, 2, &[a, 0.0, a, b]);
+        Gaussian::from_cholesky(DVector::zeros(2), l).unwrap()
+    }
+
+    #[test]
+    fn a_numerically_singular_interpolation_takes_the_factor_path() {
+        // Σ = L·Lᵀ with L = [[a, 0], [a, b]], b/a ≈ 1e-9: Σ rounds to a singular matrix, so
+        // the interpolated covariance has no Cholesky factor in floating point.
+        let (old, new) = (factor(1.0, 1e-9), factor(1.2, 1e-9));
+        let cov = old.cov() * 0.5 + new.cov() * 0.5;
+        assert!(Gaussian::new(DVector::zeros(2), cov).is_err());
+        let mix = GaussianMixture::single(old.clone());
+        let (w, comps) = interpolate(&mix, &[1.0], &[new.clone()], 0.5).unwrap();
+        assert_eq!(w, vec![1.0]);
+        let l = comps[0].cholesky_factor();
+        let expected = (old.cholesky_factor() + new.cholesky_factor()) * 0.5;
+        assert!((l - &expected).amax() < 1e-15, "{l}");
+        assert!(comps[0].log_det().is_finite());
+    }
+
+    #[test]
+    fn a_well_conditioned_interpolation_interpolates_the_covariances() {
+        let old = Gaussian::from_rows(vec![0.0, 1.0], &[vec![2.0, 0.5], vec![0.5, 1.0]]).unwrap();
+        let new = Gaussian::from_rows(vec![1.0, 0.0], &[vec![1.0, -0.2], vec![-0.2, 3.0]]).unwrap();
+        let mix = GaussianMixture::single(old.clone());
+        let (_, comps) = interpolate(&mix, &[1.0], &[new.clone()], 0.25).unwrap();
+        let cov = old.cov() * 0.75 + new.cov() * 0.25;
+        assert_eq!(comps[0].cov(), &((&cov + cov.transpose()) * 0.5));
+    }
 }
