@@ -56,23 +56,28 @@ impl From<Gaussian> for GaussianRepr {
     }
 }
 
+/// A mean of dimension d ≥ 1 and a finite d×d `what` (the covariance or its factor).
+fn check_mean_and_matrix(mean: &DVector<f64>, m: &DMatrix<f64>, what: &str) -> Result<(), Error> {
+    let d = mean.len();
+    if d == 0 {
+        return Err(Error::InvalidInput("a Gaussian needs dimension ≥ 1".into()));
+    }
+    if m.nrows() != d || m.ncols() != d {
+        return Err(Error::InvalidInput(format!(
+            "{what} is {}×{}, but the mean has dimension {d}",
+            m.nrows(),
+            m.ncols()
+        )));
+    }
+    check_finite("mean", mean.as_slice())?;
+    check_finite(what, m.as_slice())
+}
+
 impl Gaussian {
     /// Builds N(mean, cov). The covariance must be symmetric (to 1e-9 relative) and
     /// positive definite; it is symmetrised exactly.
     pub fn new(mean: DVector<f64>, cov: DMatrix<f64>) -> Result<Self, Error> {
-        let d = mean.len();
-        if d == 0 {
-            return Err(Error::InvalidInput("a Gaussian needs dimension ≥ 1".into()));
-        }
-        if cov.nrows() != d || cov.ncols() != d {
-            return Err(Error::InvalidInput(format!(
-                "covariance is {}×{}, but the mean has dimension {d}",
-                cov.nrows(),
-                cov.ncols()
-            )));
-        }
-        check_finite("mean", mean.as_slice())?;
-        check_finite("covariance", cov.as_slice())?;
+        check_mean_and_matrix(&mean, &cov, "covariance")?;
         let scale = cov.amax().max(f64::MIN_POSITIVE);
         let asym = (&cov - cov.transpose()).amax();
         if asym > 1e-9 * scale {
@@ -105,19 +110,7 @@ impl Gaussian {
     /// assert!(g.log_det().is_finite());
     /// ```
     pub fn from_cholesky(mean: DVector<f64>, l: DMatrix<f64>) -> Result<Self, Error> {
-        let d = mean.len();
-        if d == 0 {
-            return Err(Error::InvalidInput("a Gaussian needs dimension ≥ 1".into()));
-        }
-        if l.nrows() != d || l.ncols() != d {
-            return Err(Error::InvalidInput(format!(
-                "the factor is {}×{}, but the mean has dimension {d}",
-                l.nrows(),
-                l.ncols()
-            )));
-        }
-        check_finite("mean", mean.as_slice())?;
-        check_finite("factor", l.as_slice())?;
+        check_mean_and_matrix(&mean, &l, "factor")?;
         if l.diagonal().iter().any(|&v| v <= 0.0) {
             return Err(Error::NotPositiveDefinite(
                 "a diagonal entry of the factor is not positive".into(),
