@@ -389,7 +389,7 @@ mod tests {
         let cov = old.cov() * 0.5 + new.cov() * 0.5;
         assert!(Gaussian::new(DVector::zeros(2), cov).is_err());
         let mix = GaussianMixture::single(old.clone());
-        let (w, comps) = interpolate(&mix, &[1.0], &[new.clone()], 0.5).unwrap();
+        let (w, comps) = interpolate(&mix, &[1.0], std::slice::from_ref(&new), 0.5).unwrap();
         assert_eq!(w, vec![1.0]);
         let l = comps[0].cholesky_factor();
         let expected = (old.cholesky_factor() + new.cholesky_factor()) * 0.5;
@@ -402,7 +402,7 @@ mod tests {
         let old = Gaussian::from_rows(vec![0.0, 1.0], &[vec![2.0, 0.5], vec![0.5, 1.0]]).unwrap();
         let new = Gaussian::from_rows(vec![1.0, 0.0], &[vec![1.0, -0.2], vec![-0.2, 3.0]]).unwrap();
         let mix = GaussianMixture::single(old.clone());
-        let (_, comps) = interpolate(&mix, &[1.0], &[new.clone()], 0.25).unwrap();
+        let (_, comps) = interpolate(&mix, &[1.0], std::slice::from_ref(&new), 0.25).unwrap();
         let cov = old.cov() * 0.75 + new.cov() * 0.25;
         assert_eq!(comps[0].cov(), &((&cov + cov.transpose()) * 0.5));
     }
