@@ -1,6 +1,7 @@
 //! One REPS and one Empowered Skills update at the reference size:
 //! N = 50 samples, 30 parameters, k = 20 RBF features, 2-D outcomes, a 64×64 grid; and
-//! the same with 3-D outcomes on the default 64³ grid.
+//! the same with 3-D outcomes on the default 64³ grid; and the 2-D update under a diversity
+//! target (σ = 0.15 per outcome dimension).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use empowered::outcome::{BoxRegion, OutcomeSpace};
@@ -51,6 +52,26 @@ fn bench(c: &mut Criterion) {
     );
     c.bench_function("empowered_update_n50_d30_k20_grid64x64", |bch| {
         bch.iter(|| empowered_update(&q, &b, &cfg, &space, 0).unwrap())
+    });
+    // A diversity target: the same batch and dual, β found by the target's search (a REPS
+    // solve and several fixed-β solves per update).
+    let tcfg = EmpoweredConfig {
+        target_outcome_std: Some(vec![0.15, 0.15]),
+        ..Default::default()
+    };
+    let up = empowered_update(&q, &b, &tcfg, &space, 0).unwrap();
+    let t = up.report.target.as_ref().unwrap();
+    eprintln!(
+        "empowered target: {} fixed-β solves, {} solver iterations, β {:.4e}, entropy {:.4} (target {:.4}), status {}",
+        t.evaluations,
+        up.report.solver_iterations,
+        t.beta,
+        t.achieved_entropy,
+        t.target_entropy,
+        up.report.solver_status
+    );
+    c.bench_function("empowered_target_update_n50_d30_k20_grid64x64", |bch| {
+        bch.iter(|| empowered_update(&q, &b, &tcfg, &space, 0).unwrap())
     });
     // Three outcome dimensions: the default 64³ grid (262,144 nodes).
     let outcomes3: Vec<Vec<f64>> = outcomes

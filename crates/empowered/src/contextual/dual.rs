@@ -15,7 +15,9 @@
 use nalgebra::{DMatrix, DVector};
 
 use crate::algorithm::SolverStatus;
-use crate::dual::{log_sum_exp, softmax_in_place, softmax_into, solver, SolverOptions};
+use crate::dual::{
+    log_sum_exp, softmax_in_place, softmax_into, solver, top_mass_nodes, SolverOptions,
+};
 
 /// Bound on |v| in standardised units: far beyond any baseline of standardised rewards,
 /// it only keeps a degenerate batch from running off.
@@ -421,8 +423,20 @@ fn subset_hessian(
     let (k, j_count) = (o.kappa.nrows(), o.kappa.ncols());
     let m = o.nodes.nrows();
     let all: Vec<usize>;
+    let top: Option<Vec<usize>>;
     let subset = match o.hessian_nodes {
-        Some(s) => s,
+        Some(s) => {
+            // p̂ averaged over the contexts: where it has narrowed onto fewer nodes than
+            // the subset has, those nodes give the Hessian almost exactly.
+            let mut mean = vec![0.0; m];
+            for pj in p.as_slice().chunks_exact(m.max(1)) {
+                for (a, v) in mean.iter_mut().zip(pj) {
+                    *a += v;
+                }
+            }
+            top = top_mass_nodes(&mean, s.len());
+            top.as_deref().unwrap_or(s)
+        }
         None => {
             all = (0..m).collect();
             &all
@@ -675,6 +689,48 @@ mod tests {
             "{got} vs {want}"
         );
         assert!(want.amax() > 1e-3);
+    }
+
+    #[test]
+    fn a_narrow_density_takes_the_hessian_from_the_nodes_that_carry_it() {
+        let p = problem();
+        let (mut with_subset, full) = (dual_of(&p), dual_of(&p));
+        // A subset that misses where p̂ sits once ν is large.
+        let subset = [0usize, 1, 2];
+        if let Some(o) = with_subset.outcome.as_mut() {
+            o.hessian_nodes = Some(&subset);
+        }
+        let x = [0.3f64.ln(), 0.2, -0.4, 40.0, -45.0, 35.0];
+        let o = full.outcome.unwrap();
+        let sm = full.outcome_softmax(&x[3..]).unwrap();
+        let m = o.nodes.nrows();
+        let mean: Vec<f64> = (0..m).map(|i| sm.p.row(i).sum()).collect();
+        let top = top_mass_nodes(&mean, subset.len()).expect("p̂ narrowed onto 3 nodes");
+        assert!(top.iter().any(|i| !subset.contains(i)), "{top:?}");
+        let (a, b) = (
+            with_subset.eval(&x, true).hessian.unwrap(),
+            full.eval(&x, true).hessian.unwrap(),
+        );
+        // Only the outcome block differs, by less than the missing mass's share (10⁻³).
+        let ob = |h: &DMatrix<f64>| h.view((3, 3), (3, 3)).clone_owned();
+        let diff = (ob(&a) - ob(&b)).amax();
+        assert!(diff <= 1e-3 * ob(&b).amax(), "{diff} of {}", ob(&b).amax());
+        assert!(ob(&b).amax() > 1e-6);
+        // The fixed subset alone would have missed the curvature.
+        let gt = o.nodes.transpose();
+        let e = &gt * &sm.p;
+        let jn = o.kappa.ncols();
+        let mut only_lattice = DMatrix::zeros(3, 3);
+        for j in 0..jn {
+            let mass: f64 = subset.iter().map(|&i| sm.p[(i, j)]).sum();
+            for &i in &subset {
+                let d = DVector::from_fn(3, |l, _| (o.nodes[(i, l)] - e[(l, j)]) * o.kappa[(l, j)]);
+                only_lattice += &d * d.transpose() * (sm.p[(i, j)] / mass / jn as f64);
+            }
+        }
+        // (measured: off by 47 times the Hessian's largest entry, against 7·10⁻⁵ of it)
+        let wrong = (only_lattice * full.beta - ob(&b)).amax();
+        assert!(wrong > ob(&b).amax(), "{wrong} of {}", ob(&b).amax());
     }
 
     #[test]

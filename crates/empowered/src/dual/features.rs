@@ -288,6 +288,43 @@ pub(crate) fn grid_lattice(sizes: &[usize], max: usize) -> Vec<usize> {
     nodes
 }
 
+/// The share of p̂'s mass that the Hessian's nodes may leave out when they are chosen by
+/// mass ([`top_mass_nodes`]): the outcome part of the Hessian, a covariance of features
+/// bounded by 1, is then off by about this much, which keeps Newton's steps nearly exact.
+pub(crate) const HESSIAN_MISSING_MASS: f64 = 1e-3;
+
+/// The `max` nodes of largest `mass` (ascending index order), when they hold all but
+/// [`HESSIAN_MISSING_MASS`] of the total; `None` when there are at most `max` nodes or
+/// p̂ is too spread for that.
+///
+/// A fixed coarser grid estimates the Hessian well where p̂ is spread over the grid, and
+/// badly where it has narrowed to a few cells between the coarse grid's nodes: then the
+/// solver's steps follow a wrong curvature and Newton's iterations grow from about ten to
+/// a hundred or more (measured on the reaching reproduction at β = 100). The nodes that
+/// carry the mass give the Hessian almost exactly at the same cost.
+pub(crate) fn top_mass_nodes(mass: &[f64], max: usize) -> Option<Vec<usize>> {
+    let m = mass.len();
+    if max == 0 || m <= max {
+        return None;
+    }
+    let total: f64 = mass.iter().sum();
+    if !(total.is_finite() && total > 0.0) {
+        return None;
+    }
+    let mut idx: Vec<usize> = (0..m).collect();
+    // Largest first; ties broken by the index, so that the choice is reproducible.
+    idx.select_nth_unstable_by(max - 1, |&a, &b| {
+        mass[b].total_cmp(&mass[a]).then(a.cmp(&b))
+    });
+    idx.truncate(max);
+    let kept: f64 = idx.iter().map(|&i| mass[i]).sum();
+    if kept < (1.0 - HESSIAN_MISSING_MASS) * total {
+        return None;
+    }
+    idx.sort_unstable();
+    Some(idx)
+}
+
 /// Column t (length k) of a k×n factor matrix.
 fn col(f: &DMatrix<f64>, t: usize, k: usize) -> &[f64] {
     &f.as_slice()[t * k..(t + 1) * k]
@@ -321,6 +358,35 @@ fn lead_products(factors: &[DMatrix<f64>]) -> Vec<Vec<f64>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn top_mass_nodes_hold_the_mass_or_decline() {
+        // A peak of 5 nodes in 1,000 holds all but 1e-6 of the mass: those 5 and the
+        // largest of the rest, in index order.
+        let mut p = vec![1e-9; 1000];
+        for (i, v) in [(400, 0.3), (401, 0.2), (402, 0.2), (700, 0.1), (999, 0.2)] {
+            p[i] = v;
+        }
+        p[3] = 2e-9;
+        assert_eq!(
+            top_mass_nodes(&p, 6),
+            Some(vec![3, 400, 401, 402, 700, 999])
+        );
+        // Spread evenly, 6 of 1,000 nodes hold 0.6 %: declined.
+        assert_eq!(top_mass_nodes(&[1.0; 1000], 6), None);
+        // Just below the missing-mass bound: declined; within it: kept.
+        let mut q = vec![0.0; 10];
+        q[0] = 1.0 - 2.0 * HESSIAN_MISSING_MASS;
+        q[1] = 2.0 * HESSIAN_MISSING_MASS;
+        assert_eq!(top_mass_nodes(&q, 1), None);
+        q[0] = 1.0 - 0.5 * HESSIAN_MISSING_MASS;
+        q[1] = 0.5 * HESSIAN_MISSING_MASS;
+        assert_eq!(top_mass_nodes(&q, 1), Some(vec![0]));
+        // Not more nodes than asked for, or no mass: nothing to choose.
+        assert_eq!(top_mass_nodes(&[0.5, 0.5], 2), None);
+        assert_eq!(top_mass_nodes(&[0.0; 4], 2), None);
+        assert_eq!(top_mass_nodes(&[f64::NAN; 4], 2), None);
+    }
 
     #[test]
     fn hessian_subsets_cover_every_coordinate() {

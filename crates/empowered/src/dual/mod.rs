@@ -30,8 +30,8 @@ mod reps;
 pub(crate) mod solver;
 
 pub use empowered::{DualEval, EmpoweredDual};
-pub(crate) use features::grid_lattice;
 pub use features::NodeFeatures;
+pub(crate) use features::{grid_lattice, top_mass_nodes};
 pub(crate) use reps::{bisect_eta, weights_for};
 pub use reps::{reps_dual, solve_reps};
 
