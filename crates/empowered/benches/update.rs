@@ -1,7 +1,7 @@
 //! One REPS and one Empowered Skills update at the reference size:
 //! N = 50 samples, 30 parameters, k = 20 RBF features, 2-D outcomes, a 64×64 grid; and
 //! the same with 3-D outcomes on the default 64³ grid; and the 2-D update under a diversity
-//! target (σ = 0.15 per outcome dimension).
+//! target (σ = 0.5 per outcome dimension, above the REPS weights' spread).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use empowered::outcome::{BoxRegion, OutcomeSpace};
@@ -56,7 +56,7 @@ fn bench(c: &mut Criterion) {
     // A diversity target: the same batch and dual, β found by the target's search (a REPS
     // solve and several fixed-β solves per update).
     let tcfg = EmpoweredConfig {
-        target_outcome_std: Some(vec![0.15, 0.15]),
+        target_outcome_std: Some(vec![0.5, 0.5]),
         ..Default::default()
     };
     let up = empowered_update(&q, &b, &tcfg, &space, 0).unwrap();
