@@ -266,15 +266,6 @@ pub(crate) struct Evaluation<S> {
     pub solution: S,
 }
 
-/// The width in ln β' (a factor 1.01 in β) at which a bracket that has not met the
-/// tolerance ends: H(β) jumps there. The target's measure drops outcomes beyond a χ²
-/// quantile (§1 of `docs/diversity-target.md`), so H(β) has jumps of up to a few tenths of
-/// a nat where an outcome crosses it; locating one more finely costs a fixed-β solve per
-/// halving and changes β by less than 1 %. (Until 2026-12-21 the bracket narrowed to
-/// 10⁻³ without the safeguard, and on the table-tennis 3 cm target 15 % of the updates
-/// spent all 16 solves.)
-pub const JUMP_RESOLUTION: f64 = 0.01;
-
 /// A point of the bracket: x = ln β', f = H − h*, and its evaluation.
 type Bracketed<S> = (f64, f64, Evaluation<S>);
 
@@ -282,15 +273,14 @@ type Bracketed<S> = (f64, f64, Evaluation<S>);
 ///
 /// `reps` is the β = 0 evaluation. The search works in x = ln β': from the warm start it
 /// steps by a factor 4 until the target is bracketed (or the β' range ends), then narrows
-/// the bracket by the Illinois variant of false position, bisecting after any step that
-/// did not halve it (Dekker's safeguard), so that a jump of H costs about as many solves as
-/// bisection down to [`JUMP_RESOLUTION`]. It returns the chosen evaluation, the number of fixed-β
+/// the bracket by the Illinois variant of false position, which keeps a bisection-like
+/// guarantee on a monotone H. It returns the chosen evaluation, the number of fixed-β
 /// solves, and whether the target was reached:
 ///
 /// - H(0) ≥ h* − tol: β = 0 (the constraint is inactive; complementary slackness);
 /// - an evaluation within tol of h*: that one;
-/// - a bracket that narrowed to [`JUMP_RESOLUTION`] in ln β' or used up the evaluations:
-///   its upper end, the smallest β' seen that meets the target;
+/// - a bracket that narrowed to 1e-3 in ln β' or used up the evaluations: its upper end,
+///   the smallest β' seen that meets the target;
 /// - h* above every evaluation up to the largest β': the evaluation with the largest H
 ///   (the widest step the KL bound allows), "not reached".
 pub(crate) fn search<S>(
@@ -382,12 +372,8 @@ pub(crate) fn search<S>(
     let (mut xh, mut fh, mut best) = above.expect("bracketed");
     // Illinois: halve the retained end's f when the same end is kept twice in a row.
     let mut kept: i8 = 0;
-    // Dekker's safeguard: after a step that did not halve the bracket, bisect. On a jump
-    // of H(β) false position keeps landing beside the same end.
-    let mut bisect = false;
-    while xh - xl > JUMP_RESOLUTION && evaluations < search.max_evaluations {
-        let width = xh - xl;
-        let x = if fh != fl && !bisect {
+    while xh - xl > 1e-3 && evaluations < search.max_evaluations {
+        let x = if fh != fl {
             (xl - fl * (xh - xl) / (fh - fl)).clamp(xl + 0.01 * (xh - xl), xh - 0.01 * (xh - xl))
         } else {
             0.5 * (xl + xh)
@@ -413,7 +399,6 @@ pub(crate) fn search<S>(
             }
             kept = 1;
         }
-        bisect = xh - xl > 0.5 * width;
     }
     Ok((best, evaluations, true))
 }
@@ -563,33 +548,7 @@ mod tests {
         .unwrap();
         assert!(ok);
         assert_eq!(e.entropy, 0.0);
-        assert!(e.beta_s >= 2.0 && e.beta_s < 2.0 * JUMP_RESOLUTION.exp());
-    }
-
-    #[test]
-    fn a_jump_costs_about_as_many_solves_as_bisection() {
-        // Bracketed between β' = 1 and 4 (ln 4 ≈ 1.39 wide), a jump needs
-        // ⌈log2(1.39 / 0.01)⌉ = 8 halvings: 9–10 solves in all here, against 13–14 with
-        // the rule before 2026-12-21 (no safeguard, narrowed to 10⁻³).
-        let s = TargetSearch::default();
-        for jump in [1.3, 2.0, 2.7, 3.9] {
-            let (e, n, ok) = search(
-                -3.0,
-                1.0,
-                &s,
-                at_zero(-7.0),
-                toy(move |b| {
-                    if b < jump {
-                        -6.0 + 0.1 * b
-                    } else {
-                        0.0 + 0.1 * b
-                    }
-                }),
-            )
-            .unwrap();
-            assert!(ok && e.beta_s >= jump && e.beta_s < jump * JUMP_RESOLUTION.exp());
-            assert!(n <= 2 + 10, "jump at {jump}: {n} solves");
-        }
+        assert!(e.beta_s >= 2.0 && e.beta_s < 2.0 * 1.01);
     }
 
     #[test]
