@@ -52,13 +52,15 @@ class MixtureEmpoweredSkills(SearchAlgorithm):
         signed_groups(config)
         self._setup(_core.MixtureEmpoweredSkills(distribution, lower, upper, **config), options)
 
-    def tell(self, thetas: Any, values: Any, outcomes: Any) -> _core.MixtureReport:
+    def tell(self, thetas: Any, values: Any, outcomes: Any, failed: Any = None) -> _core.MixtureReport:
         """Updates from an evaluated population: thetas (N, d), values (N,) and outcomes
         (N, m) in the outcome region (clamped onto it with a ``RuntimeWarning``). θ that
         ``ask`` did not propose are labelled by their most responsible component. Returns a
         :class:`MixtureReport`: the dual's fields of an :class:`UpdateReport`, plus the joint
-        KL, each component's KL and the components that came and went."""
-        return self._tell(thetas, values, outcomes)
+        KL, each component's KL and the components that came and went. ``failed`` (N,)
+        booleans mark failed rollouts, which a diversity target leaves out of its measure
+        (as in :meth:`EmpoweredSkills.tell`)."""
+        return self._tell(thetas, values, outcomes, failed)
 
     @property
     def distribution(self) -> _core.GaussianMixture:  # type: ignore[override]

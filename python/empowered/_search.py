@@ -363,12 +363,14 @@ class SearchAlgorithm(_Search):
     def _covariance(self) -> F64:
         return self._core.distribution.cov
 
-    def _tell(self, thetas: Any, values: Any, outcomes: Any = None) -> _core.UpdateReport:
+    def _tell(self, thetas: Any, values: Any, outcomes: Any = None, failed: Any = None) -> _core.UpdateReport:
         v, objective = self._objective(values)
         if outcomes is None:
             report = self._core.tell(thetas, objective)
-        else:
+        elif failed is None:
             report = self._core.tell(thetas, objective, outcomes)
+        else:
+            report = self._core.tell(thetas, objective, outcomes, failed)
         return self._record(thetas, v, report, outcomes)
 
     def optimize(
@@ -509,11 +511,18 @@ class EmpoweredSkills(SearchAlgorithm):
         core = _core.EmpoweredSkills(distribution, lower, upper, categories=categories, **config)
         self._setup(core, options)
 
-    def tell(self, thetas: Any, values: Any, outcomes: Any) -> _core.UpdateReport:
+    def tell(self, thetas: Any, values: Any, outcomes: Any, failed: Any = None) -> _core.UpdateReport:
         """Updates from an evaluated population: thetas (N, d), values (N,) and outcomes
         (N, m) in the outcome region, or (N,) integer categories in 0..K. Outcomes outside
-        the region are clamped onto it, with a ``RuntimeWarning`` giving their count."""
-        return self._tell(thetas, values, outcomes)
+        the region are clamped onto it, with a ``RuntimeWarning`` giving their count.
+
+        ``failed`` (N,) booleans mark rollouts that failed, whose outcome is a stand-in (a
+        missed ball given a landing point on the region's edge). They still enter the
+        update as outcomes, but a diversity target (``target_outcome_std`` /
+        ``target_outcome_entropy``) measures the spread of the others only, so that
+        failures cannot meet it. ``em.tasks`` rollouts return them with
+        ``failures=True`` (``failed = [f is not None for f in failures]``)."""
+        return self._tell(thetas, values, outcomes, failed)
 
     @property
     def outcome_lower(self) -> Optional[F64]:
@@ -584,12 +593,16 @@ class ContextualSearchAlgorithm(_Search):
     def _covariance(self) -> F64:
         return self._core.cov
 
-    def _tell(self, thetas: Any, contexts: Any, values: Any, outcomes: Any = None) -> _core.UpdateReport:
+    def _tell(
+        self, thetas: Any, contexts: Any, values: Any, outcomes: Any = None, failed: Any = None
+    ) -> _core.UpdateReport:
         v, objective = self._objective(values)
         if outcomes is None:
             report = self._core.tell(thetas, contexts, objective)
-        else:
+        elif failed is None:
             report = self._core.tell(thetas, contexts, objective, outcomes)
+        else:
+            report = self._core.tell(thetas, contexts, objective, outcomes, failed)
         return self._record(thetas, v, report, outcomes, contexts)
 
     def optimize(
@@ -682,10 +695,14 @@ class ContextualEmpoweredSkills(ContextualSearchAlgorithm):
         )
         self._setup(core, options)
 
-    def tell(self, thetas: Any, contexts: Any, values: Any, outcomes: Any) -> _core.UpdateReport:
+    def tell(
+        self, thetas: Any, contexts: Any, values: Any, outcomes: Any, failed: Any = None
+    ) -> _core.UpdateReport:
         """Updates from thetas (N, d), their contexts (N, c), values (N,) and outcomes
-        (N, m) in the outcome region (clamped onto it with a ``RuntimeWarning``)."""
-        return self._tell(thetas, contexts, values, outcomes)
+        (N, m) in the outcome region (clamped onto it with a ``RuntimeWarning``).
+        ``failed`` (N,) booleans mark failed rollouts, which a diversity target leaves out
+        of its measure (as in :meth:`EmpoweredSkills.tell`)."""
+        return self._tell(thetas, contexts, values, outcomes, failed)
 
 
 # ======================================================================================

@@ -5,9 +5,9 @@
 //! of their `tell`, and their own accessors.
 
 use crate::convert::{
-    class_repr, config_from, from_state, matrix_to_array, read_array, read_box, read_rows,
-    read_vector, reduce, rows_to_array, runtime_error, shape_str, subclass, tell_method, to_python,
-    to_state, value_error, vec_to_array, Reduced,
+    class_repr, config_from, from_state, matrix_to_array, read_array, read_box, read_failed,
+    read_rows, read_vector, reduce, rows_to_array, runtime_error, shape_str, subclass, tell_method,
+    to_python, to_state, value_error, vec_to_array, Reduced,
 };
 use crate::gaussian::Gaussian;
 use crate::report::{tell_detached, UpdateReport};
@@ -53,14 +53,16 @@ impl PySearchAlgorithm {
         thetas: &Bound<'_, PyAny>,
         rewards: &Bound<'_, PyAny>,
         outcomes: Option<&Bound<'_, PyAny>>,
+        failed: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<UpdateReport> {
         let thetas = read_rows("thetas", thetas, Some(self.inner.dim()))?;
         let rewards = read_vector("rewards", rewards, Some(thetas.len()))?;
         let outcomes = outcomes
             .map(|o| self.read_outcomes(o, thetas.len()))
             .transpose()?;
+        let failed = read_failed(failed, thetas.len())?;
         let batch = match &outcomes {
-            Some(o) => Batch::with_outcomes(&thetas, &rewards, o),
+            Some(o) => Batch::with_outcomes(&thetas, &rewards, o).with_failures(&failed),
             None => Batch::new(&thetas, &rewards),
         };
         let alg = &mut self.inner;

@@ -4,9 +4,9 @@
 //! and `ContextualEmpoweredSkills` add their constructor and their `tell`'s signature.
 
 use crate::convert::{
-    check_alloc, class_repr, config_from, from_state, matrix_to_array, read_box, read_rows,
-    read_vector, reduce, rows_to_array, subclass, tell_method, to_python, to_state, value_error,
-    vec_to_array, Reduced,
+    check_alloc, class_repr, config_from, from_state, matrix_to_array, read_box, read_failed,
+    read_rows, read_vector, reduce, rows_to_array, subclass, tell_method, to_python, to_state,
+    value_error, vec_to_array, Reduced,
 };
 use crate::gaussian::Gaussian;
 use crate::report::{tell_detached, UpdateReport};
@@ -53,6 +53,7 @@ impl PyContextualSearchAlgorithm {
         contexts: &Bound<'_, PyAny>,
         rewards: &Bound<'_, PyAny>,
         outcomes: Option<&Bound<'_, PyAny>>,
+        failed: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<UpdateReport> {
         let policy = self.inner.policy();
         let thetas = read_rows("thetas", thetas, Some(policy.dim()))?;
@@ -61,8 +62,10 @@ impl PyContextualSearchAlgorithm {
         let outcomes = outcomes
             .map(|o| read_rows("outcomes", o, None))
             .transpose()?;
+        let failed = read_failed(failed, thetas.len())?;
         let batch = match &outcomes {
-            Some(o) => ContextualBatch::with_outcomes(&contexts, &thetas, &rewards, o),
+            Some(o) => ContextualBatch::with_outcomes(&contexts, &thetas, &rewards, o)
+                .with_failures(&failed),
             None => ContextualBatch::new(&contexts, &thetas, &rewards),
         };
         let alg = &mut self.inner;

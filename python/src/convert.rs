@@ -137,6 +137,34 @@ pub(crate) fn read_vector(
     Ok(a.as_array().iter().copied().collect())
 }
 
+/// The `failed` flags of a batch of `n` rollouts: None (none failed) or a sequence or
+/// array of `n` booleans.
+pub(crate) fn read_failed(obj: Option<&Bound<'_, PyAny>>, n: usize) -> PyResult<Vec<bool>> {
+    let Some(obj) = obj.filter(|o| !o.is_none()) else {
+        return Ok(Vec::new());
+    };
+    let flags: Vec<bool> = if let Ok(a) = obj.extract::<numpy::PyReadonlyArray1<'_, bool>>() {
+        a.as_array().iter().copied().collect()
+    } else {
+        obj.extract::<Vec<bool>>().map_err(|_| {
+            value_error(format!(
+                "failed must be None or ({n},) booleans, one per rollout (True where the \
+                 rollout failed and its outcome is a stand-in), got {}",
+                obj.get_type()
+                    .name()
+                    .map_or_else(|_| "?".to_string(), |t| t.to_string())
+            ))
+        })?
+    };
+    if flags.len() != n {
+        return Err(value_error(format!(
+            "failed has {} entries but the batch has {n} rollouts",
+            flags.len()
+        )));
+    }
+    Ok(flags)
+}
+
 /// The outcome box [lower, upper].
 pub(crate) fn read_box(lower: &Bound<'_, PyAny>, upper: &Bound<'_, PyAny>) -> PyResult<BoxRegion> {
     let l = read_vector("lower", lower, None)?;
@@ -241,7 +269,7 @@ pub(crate) use subclass;
 /// class's `tell`, which validates them; `; outcomes` marks a required last argument
 /// passed on as `Some`.
 macro_rules! tell_method {
-    ($(#[$doc:meta])* $py:ident($($arg:ident),+ $(; $outcomes:ident)?)) => {
+    ($(#[$doc:meta])* $py:ident($($arg:ident),+)) => {
         #[pymethods]
         impl $py {
             $(#[$doc])*
@@ -249,10 +277,26 @@ macro_rules! tell_method {
                 mut slf: PyRefMut<'_, Self>,
                 py: Python<'_>,
                 $($arg: &Bound<'_, PyAny>,)+
-                $($outcomes: &Bound<'_, PyAny>,)?
             ) -> PyResult<UpdateReport> {
-                let outcomes = None $(.or(Some($outcomes)))?;
-                slf.as_super().tell(py, $($arg,)+ outcomes)
+                slf.as_super().tell(py, $($arg,)+ None, None)
+            }
+        }
+    };
+    // With outcomes: also the optional `failed` flags (a diversity target leaves the
+    // failed rollouts' outcomes out of its measure).
+    ($(#[$doc:meta])* $py:ident($($arg:ident),+; $outcomes:ident)) => {
+        #[pymethods]
+        impl $py {
+            $(#[$doc])*
+            #[pyo3(signature = ($($arg,)+ $outcomes, failed=None))]
+            fn tell(
+                mut slf: PyRefMut<'_, Self>,
+                py: Python<'_>,
+                $($arg: &Bound<'_, PyAny>,)+
+                $outcomes: &Bound<'_, PyAny>,
+                failed: Option<&Bound<'_, PyAny>>,
+            ) -> PyResult<UpdateReport> {
+                slf.as_super().tell(py, $($arg,)+ Some($outcomes), failed)
             }
         }
     };

@@ -9,9 +9,9 @@
 
 use crate::algorithms::read_outcomes;
 use crate::convert::{
-    check_alloc, class_repr, config_from, from_state, read_array, read_box, read_rows, read_vector,
-    reduce, rows_to_array, runtime_error, size, to_python, to_state, value_error, vec_to_array,
-    Reduced,
+    check_alloc, class_repr, config_from, from_state, read_array, read_box, read_failed, read_rows,
+    read_vector, reduce, rows_to_array, runtime_error, size, to_python, to_state, value_error,
+    vec_to_array, Reduced,
 };
 use crate::gaussian::Gaussian;
 use crate::report::UpdateReport;
@@ -427,13 +427,16 @@ impl MixtureEmpoweredSkills {
 
     /// Updates from thetas (N, d), rewards (N,) and outcomes (N, m) in the outcome region.
     /// θ that `ask` did not propose are labelled by their most responsible component. A
-    /// refused batch leaves the algorithm as it was.
+    /// refused batch leaves the algorithm as it was. `failed` (N,) booleans mark the
+    /// rollouts that failed, whose outcomes a diversity target leaves out.
+    #[pyo3(signature = (thetas, rewards, outcomes, failed=None))]
     fn tell(
         &mut self,
         py: Python<'_>,
         thetas: &Bound<'_, PyAny>,
         rewards: &Bound<'_, PyAny>,
         outcomes: &Bound<'_, PyAny>,
+        failed: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Py<MixtureReport>> {
         let thetas = read_rows("thetas", thetas, Some(self.inner.dim()))?;
         let rewards = read_vector("rewards", rewards, Some(thetas.len()))?;
@@ -443,7 +446,8 @@ impl MixtureEmpoweredSkills {
             outcomes,
             thetas.len(),
         )?;
-        let batch = Batch::with_outcomes(&thetas, &rewards, &outcomes);
+        let failed = read_failed(failed, thetas.len())?;
+        let batch = Batch::with_outcomes(&thetas, &rewards, &outcomes).with_failures(&failed);
         let alg = &mut self.inner;
         let report = py.detach(|| alg.tell(&batch)).map_err(value_error)?;
         MixtureReport::create(py, report)

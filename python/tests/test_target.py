@@ -124,3 +124,73 @@ def test_contextual_target_keeps_the_kl_bound_and_reports_beta():
         assert d["beta"] >= 0 and math.isfinite(d["achieved_entropy"])
     with pytest.raises(ValueError, match="infeasible"):
         em.ContextualEmpoweredSkills(dist, 1, [-2, -2], [2, 2], target_outcome_std=[9.0, 9.0])
+
+
+def _with_stand_ins(es):
+    # 8 of 50 rollouts "failed": their outcomes are stand-ins on a corner of the box.
+    thetas = es.ask()
+    outcomes = thetas[:, :2].copy()
+    failed = (np.arange(len(thetas)) % 6 == 0) & (np.arange(len(thetas)) < 48)
+    outcomes[failed] = [-1.0, -1.0]
+    return thetas, point_reward(thetas), outcomes, failed
+
+
+def _narrow(**kw):
+    dist = em.Gaussian(np.array([0.3, -0.2]), 9e-4 * np.eye(2))
+    return em.EmpoweredSkills(
+        dist, [-1, -1], [1, 1], target_outcome_std=[0.1, 0.1], epsilon=0.5,
+        population_size=50, seed=11, quadrature={"grid_points_per_dim": 32}, **kw,
+    )
+
+
+def test_failed_rollouts_do_not_count_toward_the_target():
+    counted, flagged, as_list = _narrow(), _narrow(), _narrow()
+    thetas, rewards, outcomes, failed = _with_stand_ins(counted)
+    for es in (flagged, as_list):
+        assert np.array_equal(es.ask(), thetas)
+    a = counted.tell(thetas, rewards, outcomes).to_dict()["target"]
+    b = flagged.tell(thetas, rewards, outcomes, failed=failed).to_dict()["target"]
+    c = as_list.tell(thetas, rewards, outcomes, [bool(f) for f in failed]).to_dict()["target"]
+    assert b == c
+    # Counted, the stand-ins widen the measured spread; flagged, they are left out.
+    assert b["reps_entropy"] < a["reps_entropy"] - 1.0
+    assert a["reached"] and b["beta"] > 100 * a["beta"]
+    # The 42 others are as narrow as the policy: far below the target.
+    assert em.metrics.gaussian_entropy(outcomes[~failed]) < a["target_entropy"] - 1.0
+
+
+@pytest.mark.parametrize(
+    "failed, words",
+    [
+        ([False] * 49, "49 entries but the batch has 50"),
+        ("yes", "failed must be None or"),
+        ([0.5] * 50, "failed must be None or"),
+    ],
+)
+def test_malformed_failed_flags_are_refused(failed, words):
+    es = _narrow()
+    thetas, rewards, outcomes, _ = _with_stand_ins(es)
+    with pytest.raises(ValueError, match=words):
+        es.tell(thetas, rewards, outcomes, failed=failed)
+
+
+def test_contextual_and_mixture_take_failed_flags():
+    dist = em.Gaussian(np.zeros(2), 0.09 * np.eye(2))
+    ces = em.ContextualEmpoweredSkills(
+        dist, 1, [-2, -2], [2, 2], target_outcome_std=[0.1, 0.1], seed=1,
+        quadrature={"grid_points_per_dim": 16},
+    )
+    c = (np.arange(30) % 11)[:, None] / 5.0 - 1.0
+    thetas = ces.ask(c)
+    rewards = -((thetas - np.hstack([c, -c])) ** 2).sum(axis=1)
+    r = ces.tell(thetas, c, rewards, thetas, failed=np.arange(30) < 3)
+    assert r.kl <= 0.5 * (1 + 1e-9) and r.to_dict()["target"] is not None
+    with pytest.raises(ValueError, match="29 entries"):
+        ces.tell(thetas, c, rewards, thetas, failed=[False] * 29)
+    mix = em.MixtureEmpoweredSkills(
+        dist, [-2, -2], [2, 2], target_outcome_std=[0.1, 0.1], seed=2, population_size=30,
+        quadrature={"grid_points_per_dim": 16},
+    )
+    thetas = mix.ask()
+    r = mix.tell(thetas, point_reward(thetas), thetas, failed=np.arange(len(thetas)) < 3)
+    assert r.to_dict()["target"] is not None

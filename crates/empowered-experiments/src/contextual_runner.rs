@@ -358,25 +358,34 @@ pub fn run_contextual_trial<T: ContextualTask>(
         let mut rewards = Vec::with_capacity(config.samples);
         let mut outcomes = Vec::with_capacity(config.samples);
         let mut failures = BTreeMap::new();
+        let mut failed = Vec::with_capacity(config.samples);
         for (i, (theta, c)) in thetas.iter().zip(&contexts).enumerate() {
             let noise = [tags::TRAIN_ROLLOUTS, trial as u64, t as u64, i as u64];
             let r = task.rollout(theta, c, derive_seed(seed, &noise))?;
+            failed.push(r.failure.is_some());
             if let Some(f) = r.failure {
                 *failures.entry(f).or_insert(0) += 1;
             }
             rewards.push(r.reward);
             outcomes.push(r.outcome);
         }
-        let batch = ContextualBatch::with_outcomes(&contexts, &thetas, &rewards, &outcomes);
+        let batch = ContextualBatch::with_outcomes(&contexts, &thetas, &rewards, &outcomes)
+            .with_failures(&failed);
         let report = alg.tell(&batch).map_err(|cause| ExperimentError::Update {
             setting: label.clone(),
             trial,
             iteration: t,
             cause,
         })?;
-        let mut rec =
-            IterationRecord::of_batch(t, report.entropy_before, &rewards, &outcomes, failures)
-                .with_update(&report);
+        let mut rec = IterationRecord::of_batch(
+            t,
+            report.entropy_before,
+            &rewards,
+            &outcomes,
+            &failed,
+            failures,
+        )
+        .with_update(&report);
         rec.effective_sample_size = Some(report.effective_sample_size.unwrap_or(f64::NAN));
         rec.policy_kl = Some(report.gaussian_kl);
         observer.on_iteration(&label, trial, &rec);

@@ -41,6 +41,13 @@ pub struct IterationRecord {
     /// of a diversity target. `None` in logs written before it existed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub outcome_entropy_robust: Option<f64>,
+    /// The same robust fit over the rollouts that did not fail (the others' outcomes are
+    /// stand-ins): the measure of a diversity target since 2026-12-22, as the algorithm's
+    /// target leaves failed rollouts out ([`empowered::Batch::failed`]). `f64::MIN` when
+    /// fewer than two rollouts succeeded (no spread of outcomes that happened); `None` in
+    /// logs written before it existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outcome_entropy_succeeded: Option<f64>,
     /// Mean reward of the batch.
     #[serde(with = "crate::nan_as_null")]
     pub mean_reward: f64,
@@ -93,13 +100,30 @@ fn robust_entropy(outcomes: &[Vec<f64>]) -> Option<f64> {
     })
 }
 
+/// The robust fit's entropy of the outcomes of the rollouts that did not fail
+/// (`failed[i]`), `f64::MIN` for fewer than two of them; `None` without outcomes.
+fn succeeded_entropy(outcomes: &[Vec<f64>], failed: &[bool]) -> Option<f64> {
+    if outcomes.len() < 2 {
+        return None;
+    }
+    let kept: Vec<Vec<f64>> = outcomes
+        .iter()
+        .zip(failed.iter().chain(std::iter::repeat(&false)))
+        .filter(|(_, &f)| !f)
+        .map(|(o, _)| o.clone())
+        .collect();
+    Some(robust_entropy(&kept).unwrap_or(f64::MIN))
+}
+
 impl IterationRecord {
-    /// A record of a batch's metrics, before its update.
+    /// A record of a batch's metrics, before its update; `failed` flags the rollouts that
+    /// failed (empty: none), `failures` counts them by reason.
     pub fn of_batch(
         iteration: usize,
         policy_entropy: f64,
         rewards: &[f64],
         outcomes: &[Vec<f64>],
+        failed: &[bool],
         failures: BTreeMap<String, usize>,
     ) -> IterationRecord {
         let n = rewards.len() as f64;
@@ -109,6 +133,7 @@ impl IterationRecord {
             outcome_entropy: gaussian_fit_entropy(outcomes),
             outcome_entropy_knn: knn_entropy(outcomes, 3),
             outcome_entropy_robust: robust_entropy(outcomes),
+            outcome_entropy_succeeded: succeeded_entropy(outcomes, failed),
             mean_reward: rewards.iter().sum::<f64>() / n,
             max_reward: rewards.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
             kl: None,
@@ -219,10 +244,11 @@ pub fn build_algorithm<T: Task>(
     }
 }
 
-/// Rewards, outcomes and failure counts of a batch.
+/// Rewards, outcomes, which rollouts failed, and the failures' counts of a batch.
 pub(crate) struct Evaluated {
     pub(crate) rewards: Vec<f64>,
     pub(crate) outcomes: Vec<Vec<f64>>,
+    pub(crate) failed: Vec<bool>,
     pub(crate) failures: BTreeMap<String, usize>,
 }
 
@@ -246,10 +272,12 @@ pub(crate) fn evaluate<T: Task>(
     let mut ev = Evaluated {
         rewards: Vec::with_capacity(thetas.len()),
         outcomes: Vec::with_capacity(thetas.len()),
+        failed: Vec::with_capacity(thetas.len()),
         failures: BTreeMap::new(),
     };
     for r in rollouts {
         let r = r?;
+        ev.failed.push(r.failure.is_some());
         if let Some(f) = r.failure {
             *ev.failures.entry(f).or_insert(0) += 1;
         }
@@ -265,6 +293,7 @@ fn batch_metrics(policy: &Gaussian, ev: &Evaluated, iteration: usize) -> Iterati
         policy.entropy(),
         &ev.rewards,
         &ev.outcomes,
+        &ev.failed,
         ev.failures.clone(),
     )
 }
@@ -288,7 +317,9 @@ pub fn run_trial<T: Task>(
         let ev = evaluate(task, &thetas, seed, it)?;
         let rec = batch_metrics(alg.distribution(), &ev, it);
         let report = alg
-            .tell(&Batch::with_outcomes(&thetas, &ev.rewards, &ev.outcomes))
+            .tell(
+                &Batch::with_outcomes(&thetas, &ev.rewards, &ev.outcomes).with_failures(&ev.failed),
+            )
             .map_err(|e| ExperimentError::Update {
                 setting: label.clone(),
                 trial,
@@ -317,10 +348,12 @@ pub fn run_trial<T: Task>(
     let mut ev = Evaluated {
         rewards: Vec::new(),
         outcomes: Vec::new(),
+        failed: Vec::new(),
         failures: BTreeMap::new(),
     };
     for x in traced {
         let (theta, r, trace) = x?;
+        ev.failed.push(r.failure.is_some());
         if let Some(f) = &r.failure {
             *ev.failures.entry(f.clone()).or_insert(0) += 1;
         }
@@ -346,4 +379,34 @@ pub fn run_trial<T: Task>(
         final_samples,
         seconds: start.elapsed().as_secs_f64(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_target_measure_leaves_failed_rollouts_out() {
+        // 40 outcomes on a 1 cm lattice and 10 stand-ins on the region's edge.
+        let mut outcomes: Vec<Vec<f64>> = (0..40)
+            .map(|i| vec![0.01 * (i % 8) as f64, 0.01 * (i / 8) as f64])
+            .collect();
+        outcomes.extend((0..10).map(|i| vec![0.1 * i as f64, -1.0]));
+        let failed: Vec<bool> = (0..50).map(|i| i >= 40).collect();
+        let rewards = vec![0.0; 50];
+        let rec = IterationRecord::of_batch(0, 0.0, &rewards, &outcomes, &failed, BTreeMap::new());
+        let landed = robust_entropy(&outcomes[..40]).unwrap();
+        assert_eq!(rec.outcome_entropy_succeeded, Some(landed));
+        assert!(rec.outcome_entropy_robust.unwrap() > landed + 1.0);
+        // No flags: the same as the robust fit of all.
+        let rec = IterationRecord::of_batch(0, 0.0, &rewards, &outcomes, &[], BTreeMap::new());
+        assert_eq!(rec.outcome_entropy_succeeded, rec.outcome_entropy_robust);
+        // One success: no spread, and a number that survives JSON.
+        let one: Vec<bool> = (0..50).map(|i| i != 3).collect();
+        let rec = IterationRecord::of_batch(0, 0.0, &rewards, &outcomes, &one, BTreeMap::new());
+        assert_eq!(rec.outcome_entropy_succeeded, Some(f64::MIN));
+        let back: IterationRecord =
+            serde_json::from_str(&serde_json::to_string(&rec).unwrap()).unwrap();
+        assert_eq!(back.outcome_entropy_succeeded, Some(f64::MIN));
+    }
 }

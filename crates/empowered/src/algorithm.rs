@@ -21,6 +21,11 @@ pub struct Batch<'a> {
     /// The outcomes o_i, one per θ_i. Algorithms that ignore outcomes accept an empty
     /// slice. Finite outcomes are given as one-element vectors holding the category index.
     pub outcomes: &'a [Vec<f64>],
+    /// Which rollouts failed (empty: none did). A failed rollout's outcome is a stand-in
+    /// (a missed ball's "landing point" on the region's edge): it still enters the dual
+    /// as the thesis has it, but a diversity target's measure leaves it out, so that
+    /// failures cannot meet a spread target (`docs/diversity-target.md`, §1).
+    pub failed: &'a [bool],
 }
 
 impl<'a> Batch<'a> {
@@ -30,6 +35,7 @@ impl<'a> Batch<'a> {
             thetas,
             rewards,
             outcomes: &[],
+            failed: &[],
         }
     }
 
@@ -43,7 +49,29 @@ impl<'a> Batch<'a> {
             thetas,
             rewards,
             outcomes,
+            failed: &[],
         }
+    }
+
+    /// The same batch with the rollouts that failed marked (one flag per sample; see
+    /// [`Batch::failed`]).
+    ///
+    /// ```
+    /// use empowered::Batch;
+    /// let thetas = vec![vec![0.0], vec![1.0]];
+    /// let (rewards, outcomes) = (vec![1.0, -1.0], vec![vec![0.2], vec![0.0]]);
+    /// let failed = [false, true];
+    /// let batch = Batch::with_outcomes(&thetas, &rewards, &outcomes).with_failures(&failed);
+    /// assert!(batch.validate(1, 2, Some(1)).is_ok());
+    /// let wrong = [true];
+    /// assert!(Batch::with_outcomes(&thetas, &rewards, &outcomes)
+    ///     .with_failures(&wrong)
+    ///     .validate(1, 2, Some(1))
+    ///     .is_err());
+    /// ```
+    pub fn with_failures(mut self, failed: &'a [bool]) -> Self {
+        self.failed = failed;
+        self
     }
 
     /// Validates lengths and finiteness against a parameter dimension.
@@ -64,6 +92,9 @@ impl<'a> Batch<'a> {
         }
         check_len("rewards", n, self.rewards.len())?;
         check_finite("rewards", self.rewards)?;
+        if !self.failed.is_empty() {
+            check_len("failed", n, self.failed.len())?;
+        }
         // The names are formatted only for an error: this runs at every update.
         for (i, t) in self.thetas.iter().enumerate() {
             if t.len() != dim || t.iter().any(|v| !v.is_finite()) {

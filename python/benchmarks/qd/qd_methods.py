@@ -236,10 +236,15 @@ def run_ours(name: str, problem: Problem, budget: int, seed: int) -> Result:
     for it in range(iterations):
         x = algo.ask()
         thetas = _theta(problem, x) if whitened else _clip(problem, x)
-        rewards, outcomes = problem.evaluate(thetas, seed, it)
-        if name in WITH_OUTCOMES:
+        if name in WITH_OUTCOMES and problem.evaluate_failed is not None:
+            # The same rollouts, with the failed ones flagged for the diversity target.
+            rewards, outcomes, failed = problem.evaluate_failed(thetas, seed, it)
+            algo.tell(x, rewards, outcomes, failed=failed)
+        elif name in WITH_OUTCOMES:
+            rewards, outcomes = problem.evaluate(thetas, seed, it)
             algo.tell(x, rewards, outcomes)
         else:
+            rewards, outcomes = problem.evaluate(thetas, seed, it)
             algo.tell(x, rewards)
         passive.add(outcomes)
     # The result of a search distribution: 200 samples of its final policy, rolled out with

@@ -2,7 +2,8 @@
 
 Every method sees a problem through one interface: θ of dimension ``dim``, the initial
 search distribution N(mean0, diag(std0²)), the outcome box [lower, upper] (the measures of
-the QD methods), and ``evaluate(thetas, seed, iteration)`` → (rewards, outcomes). The
+the QD methods), and ``evaluate(thetas, seed, iteration)`` → (rewards, outcomes)
+(``evaluate_failed`` also flags the failed rollouts, for the diversity target). The
 reaching and table-tennis problems are the package's own task objects with the settings
 of ``empowered reproduce reaching`` / ``reproduce table-tennis`` (experiment 1); the arm is
 pyribs's arm-repertoire problem (12 links of length 1, objective −std(θ), end effector as
@@ -48,6 +49,10 @@ class Problem:
     # θ bounds of the problem, if any (the arm's joint limits).
     theta_bounds: Optional[Tuple[float, float]] = None
     extra: Dict[str, float] = field(default_factory=dict)
+    # The same rollouts as `evaluate`, with which of them failed (their outcomes are
+    # stand-ins, which a diversity target leaves out): (rewards, outcomes, failed). None for
+    # a problem without failures.
+    evaluate_failed: Optional[Callable[[np.ndarray, int, int], Tuple[np.ndarray, np.ndarray, np.ndarray]]] = None
 
     @property
     def budget(self) -> int:
@@ -64,6 +69,14 @@ def _from_task(task, name, iterations, beta, sigma0, units, target) -> Problem:
         )
         return np.asarray(rewards), np.asarray(outcomes)
 
+    def evaluate_failed(thetas: np.ndarray, seed: int, iteration: int):
+        rewards, outcomes, failures = task.rollouts(
+            np.ascontiguousarray(thetas, dtype=float), seed=seed, iteration=iteration,
+            failures=True,
+        )
+        failed = np.array([f is not None for f in failures], dtype=bool)
+        return np.asarray(rewards), np.asarray(outcomes), failed
+
     return Problem(
         name=name,
         dim=task.dim,
@@ -79,6 +92,7 @@ def _from_task(task, name, iterations, beta, sigma0, units, target) -> Problem:
         sigma0=sigma0,
         target_std=(target, target),
         outcome_units=units,
+        evaluate_failed=evaluate_failed,
     )
 
 

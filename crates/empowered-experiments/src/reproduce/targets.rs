@@ -82,10 +82,13 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[(v.len() - 1) / 2]
 }
 
-/// A batch's outcome entropy in the target's measure (the robust fit); the plain fit for
-/// logs written before the robust fit was recorded.
+/// A batch's outcome entropy in the target's measure (the robust fit over the rollouts
+/// that did not fail); for logs written before that was recorded, the robust fit over all
+/// of them, and before that the plain fit.
 fn target_measure(r: &IterationRecord) -> f64 {
-    r.outcome_entropy_robust.unwrap_or(r.outcome_entropy)
+    r.outcome_entropy_succeeded
+        .or(r.outcome_entropy_robust)
+        .unwrap_or(r.outcome_entropy)
 }
 
 /// One target setting's numbers: per trial the final outcome entropy and the β needed.
@@ -165,7 +168,7 @@ pub fn target_table<Tr>(
     }
     let n = results.config.trials;
     let mut out = format!(
-        "\n## Diversity targets beside the β rows\n\nA target setting states a spread σ* per outcome dimension (converted to h* = {dim}·ln(σ*·√(2πe)) nats) and finds β in every update as the multiplier of H(O) ≥ h* (`docs/diversity-target.md`). Outcome entropy: of the final policy's outcomes in the target's measure, the robust Gaussian fit (`empowered::metrics::robust_gaussian_fit_entropy`: points beyond the χ² 97.5 % quantile dropped, so that a failed rollout on the border does not decide it), and in brackets the plain Gaussian fit of the tables above, mean ± std over trials. Achieved spread: the σ of an isotropic Gaussian with the robust entropy, mean over trials. β needed: per trial the median β of its last {LAST_UPDATES} updates, median and range over trials. Met: trials whose final robust outcome entropy lies within {TARGET_TOLERANCE} nats of h*. At target: the share of all updates whose reweighted batch met h* (the rest were out of reach within the KL step).\n\n| setting | h* [nats] | outcome entropy, robust fit (plain fit) | achieved spread [{unit}] | β needed | met | at target | average reward |\n|---|---|---|---|---|---|---|---|\n"
+        "\n## Diversity targets beside the β rows\n\nA target setting states a spread σ* per outcome dimension (converted to h* = {dim}·ln(σ*·√(2πe)) nats) and finds β in every update as the multiplier of H(O) ≥ h* (`docs/diversity-target.md`). Outcome entropy: of the final policy's outcomes in the target's measure, the robust Gaussian fit (`empowered::metrics::robust_gaussian_fit_entropy`: points beyond the χ² 97.5 % quantile dropped) of the rollouts that did not fail (a failed rollout's outcome is a stand-in, which the algorithm's target leaves out too), and in brackets the same robust fit over all rollouts and the plain Gaussian fit of the tables above, mean ± std over trials. Achieved spread: the σ of an isotropic Gaussian with the target measure's entropy, mean over trials. β needed: per trial the median β of its last {LAST_UPDATES} updates, median and range over trials. Met: trials whose final outcome entropy in the target's measure lies within {TARGET_TOLERANCE} nats of h*. At target: the share of all updates whose reweighted batch met h* (the rest were out of reach within the KL step).\n\n| setting | h* [nats] | outcome entropy: target measure (robust fit of all; plain fit) | achieved spread [{unit}] | β needed | met | at target | average reward |\n|---|---|---|---|---|---|---|---|\n"
     );
     for (i, s) in results.config.settings.iter().enumerate() {
         let (AlgorithmSpec::Empowered(_) | AlgorithmSpec::MixtureEmpowered(_), Some(beta)) =
@@ -180,7 +183,19 @@ pub fn target_table<Tr>(
                 .filter_map(|t| t.records.last().map(target_measure))
                 .collect::<Vec<_>>(),
         );
-        let entropy = format!("{} ({})", fmt(&robust, 2), fmt(&sum.outcome_entropy, 2));
+        let all = Stat::of(
+            &results.trials[i]
+                .iter()
+                .filter_map(|t| t.records.last())
+                .map(|r| r.outcome_entropy_robust.unwrap_or(r.outcome_entropy))
+                .collect::<Vec<_>>(),
+        );
+        let entropy = format!(
+            "{} ({}; {})",
+            fmt(&robust, 2),
+            fmt(&all, 2),
+            fmt(&sum.outcome_entropy, 2)
+        );
         let spread = spread_of_entropy(robust.mean, dim) * scale;
         match rows.iter().find(|r| r.index == i) {
             None => out.push_str(&format!(
@@ -248,8 +263,8 @@ pub fn target_claims<Tr>(results: &ExperimentResults<Tr>, prefix: &str) -> Vec<C
 /// The figure of the target settings over the iterations: the β each update used, the
 /// median over trials (symmetric log, so that β = 0, an inactive target, shows; a mean
 /// would follow single trials' spikes of 10⁴–10⁵), and per setting the entropy aimed at
-/// (grey) beside the batch's outcome entropy in the target's measure (the robust fit),
-/// mean ± std over trials. `None` without target settings.
+/// (grey) beside the batch's outcome entropy in the target's measure (the robust fit of the
+/// rollouts that did not fail), mean ± std over trials. `None` without target settings.
 pub fn target_figure<Tr>(
     results: &ExperimentResults<Tr>,
     title: &str,

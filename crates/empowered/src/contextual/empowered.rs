@@ -28,7 +28,7 @@ use crate::reps::standardize;
 
 use super::target::conditional_outcome_entropy;
 use crate::algorithm::TargetReport;
-use crate::empowered::target::{search, Evaluation};
+use crate::empowered::target::{search, target_weights, Evaluation};
 
 /// The nodes of a coarser grid (every s-th value of each coordinate, the smallest common s
 /// leaving at most `max`) for a tensor grid of `shape`, the first `max` points of the
@@ -318,7 +318,13 @@ fn update(
             (sol, refined, config.beta)
         }
         Some(h) => {
-            let entropy = |w: &[f64]| conditional_outcome_entropy(&outcomes, batch.contexts, w);
+            let entropy = |w: &[f64]| {
+                conditional_outcome_entropy(
+                    &outcomes,
+                    batch.contexts,
+                    &target_weights(w, batch.failed),
+                )
+            };
             let reps = {
                 let (sol, refined) = solve(0.0);
                 Evaluation {

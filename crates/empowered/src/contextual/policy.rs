@@ -96,6 +96,9 @@ pub struct ContextualBatch<'a> {
     pub rewards: &'a [f64],
     /// The outcomes o_i (empty for contextual REPS).
     pub outcomes: &'a [Vec<f64>],
+    /// Which rollouts failed (empty: none did); as [`Batch::failed`](crate::Batch::failed),
+    /// the diversity target's measure leaves their outcomes out.
+    pub failed: &'a [bool],
 }
 
 impl<'a> ContextualBatch<'a> {
@@ -106,6 +109,7 @@ impl<'a> ContextualBatch<'a> {
             thetas,
             rewards,
             outcomes: &[],
+            failed: &[],
         }
     }
 
@@ -121,7 +125,14 @@ impl<'a> ContextualBatch<'a> {
             thetas,
             rewards,
             outcomes,
+            failed: &[],
         }
+    }
+
+    /// The same batch with the rollouts that failed marked (one flag per sample).
+    pub fn with_failures(mut self, failed: &'a [bool]) -> Self {
+        self.failed = failed;
+        self
     }
 
     /// Validates lengths and finiteness against the parameter and context dimensions.
@@ -135,6 +146,7 @@ impl<'a> ContextualBatch<'a> {
             thetas: self.thetas,
             rewards: self.rewards,
             outcomes: self.outcomes,
+            failed: self.failed,
         }
         .validate(dim, 2, outcome_dim)?;
         check_contexts(self.contexts, context_dim)?;

@@ -327,7 +327,7 @@ fn grouped_update(
         outcome_groups: None,
         ..config.clone()
     };
-    let sub = Batch::with_outcomes(batch.thetas, &rewards, &outcomes);
+    let sub = Batch::with_outcomes(batch.thetas, &rewards, &outcomes).with_failures(batch.failed);
     let mut up =
         empowered_update_with_reference(dist, reference, &sub, &inner, &sub_space, iteration)?;
     let spread = bonus.iter().fold(0.0_f64, |m, b| m.max(b.abs()));
@@ -419,6 +419,7 @@ pub(crate) fn update(
             let (sol, refined, t) = target::solve_for_target(
                 &setup,
                 batch.outcomes,
+                batch.failed,
                 &reps,
                 (&r, s),
                 h,

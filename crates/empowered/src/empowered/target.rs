@@ -258,6 +258,34 @@ pub fn weighted_outcome_entropy(
     }
 }
 
+/// The weights a diversity target measures with: those of the failed rollouts set to 0
+/// and the rest renormalised to sum to 1 (`failed` empty: the weights as they are). All
+/// mass on failed rollouts gives all zeros, whose entropy is −∞: no spread of outcomes
+/// that did not happen meets a target.
+///
+/// ```
+/// use empowered::empowered::target::target_weights;
+/// let w = target_weights(&[0.5, 0.25, 0.25], &[false, true, false]);
+/// assert_eq!(w.as_ref(), &[2.0 / 3.0, 0.0, 1.0 / 3.0]);
+/// assert_eq!(target_weights(&[0.5, 0.5], &[]).as_ref(), &[0.5, 0.5]);
+/// assert_eq!(target_weights(&[0.5, 0.5], &[true, true]).as_ref(), &[0.0, 0.0]);
+/// ```
+pub fn target_weights<'w>(weights: &'w [f64], failed: &[bool]) -> std::borrow::Cow<'w, [f64]> {
+    if failed.is_empty() || !failed.iter().any(|&f| f) {
+        return std::borrow::Cow::Borrowed(weights);
+    }
+    let mut w: Vec<f64> = weights
+        .iter()
+        .zip(failed)
+        .map(|(&w, &f)| if f { 0.0 } else { w.max(0.0) })
+        .collect();
+    let total: f64 = w.iter().sum();
+    if total > 0.0 {
+        w.iter_mut().for_each(|v| *v /= total);
+    }
+    std::borrow::Cow::Owned(w)
+}
+
 /// One fixed-β solve of the search: β' (standardised), the entropy of its weights and
 /// whatever the caller needs to keep (the solution).
 pub(crate) struct Evaluation<S> {
@@ -405,11 +433,13 @@ pub(crate) fn search<S>(
 
 /// The update's solve under the target `h` (nats): the chosen fixed-β solution, whether
 /// it came from a refined grid, and the report. `rs` is the standardised rewards and
-/// their scale s (β = β'·s); `beta_start` the warm start in reward units.
+/// their scale s (β = β'·s); `beta_start` the warm start in reward units; `failed` the
+/// batch's failed rollouts, which the target's measure leaves out.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn solve_for_target(
     setup: &FeatureSetup,
     batch_outcomes: &[Vec<f64>],
+    failed: &[bool],
     reps: &DualSolution,
     rs: (&[f64], f64),
     h: f64,
@@ -424,7 +454,7 @@ pub(super) fn solve_for_target(
         Some((_, inside)) => inside.as_slice(),
         None => batch_outcomes,
     };
-    let entropy = |w: &[f64]| weighted_outcome_entropy(outcomes, w, space);
+    let entropy = |w: &[f64]| weighted_outcome_entropy(outcomes, &target_weights(w, failed), space);
     let reps_eval = {
         let (sol, refined) = solve_at_beta(setup, reps, r, 0.0, config, opts);
         Evaluation {

@@ -1,7 +1,7 @@
 //! The diversity target: β as the multiplier of H_w(O) ≥ h*, the KL bound under it, and
 //! what happens when the target is out of reach or infeasible.
 
-use empowered::empowered::target::{entropy_of_std, weighted_outcome_entropy};
+use empowered::empowered::target::{entropy_of_std, target_weights, weighted_outcome_entropy};
 use empowered::metrics::robust_gaussian_fit_entropy;
 use empowered::outcome::{BoxRegion, OutcomeSpace};
 use empowered::{
@@ -121,6 +121,63 @@ fn a_target_below_reps_costs_nothing() {
     let reps = empowered_update(&q, &batch, &reps_cfg, &square(), 0).unwrap();
     assert_eq!(up.report.weights, reps.report.weights);
     assert!(reps.report.target.is_none());
+}
+
+#[test]
+fn failed_rollouts_cannot_meet_a_target() {
+    // A 3 cm policy; 8 of its 50 rollouts "failed", their outcomes stand-ins on a corner.
+    // Counted, the stand-ins (16 %, too many for the robust fit to drop) meet a 10 cm
+    // target with a tiny β; flagged, the spread of the other 42 is measured, and no step
+    // within the KL bound widens 3 cm to 10 cm.
+    let q = Gaussian::isotropic(vec![0.3, -0.2], 9e-4).unwrap();
+    let thetas = empowered::sample_population(&q, 50, 11, 0);
+    let rewards: Vec<f64> = thetas.iter().map(|t| reward(t)).collect();
+    let failed: Vec<bool> = (0..50).map(|i| i % 6 == 0 && i < 48).collect();
+    assert_eq!(failed.iter().filter(|&&f| f).count(), 8);
+    let outcomes: Vec<Vec<f64>> = thetas
+        .iter()
+        .zip(&failed)
+        .map(|(t, &f)| if f { vec![-1.0, -1.0] } else { t.clone() })
+        .collect();
+    let cfg = targeted(0.1, 0);
+    let counted = Batch::with_outcomes(&thetas, &rewards, &outcomes);
+    let up = empowered_update(&q, &counted, &cfg, &square(), 0).unwrap();
+    let t_counted = up.report.target.clone().unwrap();
+    let flagged = counted.with_failures(&failed);
+    let up = empowered_update(&q, &flagged, &cfg, &square(), 0).unwrap();
+    let t = up.report.target.as_ref().unwrap();
+    assert!(t_counted.reached, "{t_counted:?}");
+    assert!((t_counted.achieved_entropy - t_counted.target_entropy).abs() <= 0.05);
+    assert!(t.reps_entropy < t_counted.reps_entropy - 1.0, "{t:?}");
+    assert!(!t.reached && t.beta > 100.0 * t_counted.beta, "{t:?}");
+    assert!(t.reps_entropy < t.target_entropy - cfg.target_search.tolerance);
+    // The reported entropy is the measure without the failed rollouts, of the chosen
+    // weights, and the KL bound holds under it.
+    let w = target_weights(&up.report.weights, &failed);
+    assert_eq!(
+        w.iter()
+            .zip(&failed)
+            .filter(|(&v, &f)| f && v != 0.0)
+            .count(),
+        0
+    );
+    let h = weighted_outcome_entropy(&outcomes, &w, &square());
+    assert!(
+        (h - t.achieved_entropy).abs() < 1e-12,
+        "{h} {}",
+        t.achieved_entropy
+    );
+    assert!(up.report.kl <= cfg.epsilon * (1.0 + 1e-9));
+    // A flag per rollout or none.
+    let err = empowered_update(
+        &q,
+        &counted.with_failures(&failed[..49]),
+        &cfg,
+        &square(),
+        0,
+    )
+    .unwrap_err();
+    assert!(format!("{err}").contains("failed"), "{err}");
 }
 
 #[test]

@@ -201,6 +201,7 @@ fn run_mixture_trial(
         let crate::runner::Evaluated {
             rewards,
             outcomes,
+            failed,
             failures,
         } = crate::runner::evaluate(task, &thetas, seed, it)?;
         let rec = IterationRecord::of_batch(
@@ -208,10 +209,11 @@ fn run_mixture_trial(
             alg.distribution().joint_entropy(),
             &rewards,
             &outcomes,
+            &failed,
             failures,
         );
         let report = alg
-            .tell(&Batch::with_outcomes(&thetas, &rewards, &outcomes))
+            .tell(&Batch::with_outcomes(&thetas, &rewards, &outcomes).with_failures(&failed))
             .map_err(|e| ExperimentError::Update {
                 setting: label.clone(),
                 trial,
@@ -280,11 +282,16 @@ fn final_evaluation(
         })
         .collect();
     let mut samples = Vec::with_capacity(n);
-    let (mut rewards, mut outcomes) = (Vec::new(), Vec::new());
+    let (mut rewards, mut outcomes, mut failed) = (Vec::new(), Vec::new(), Vec::new());
+    let mut failures = BTreeMap::new();
     for x in traced {
         let (theta, r, trace) = x?;
         rewards.push(r.reward);
         outcomes.push(r.outcome.clone());
+        failed.push(r.failure.is_some());
+        if let Some(f) = &r.failure {
+            *failures.entry(f.clone()).or_insert(0) += 1;
+        }
         samples.push(FinalSample {
             theta,
             reward: r.reward,
@@ -298,7 +305,8 @@ fn final_evaluation(
         alg.distribution().joint_entropy(),
         &rewards,
         &outcomes,
-        BTreeMap::new(),
+        &failed,
+        failures,
     );
     Ok((samples, labels, record))
 }
