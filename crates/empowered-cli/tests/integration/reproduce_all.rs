@@ -71,7 +71,7 @@ fn reproduce_all_writes_the_report() {
         "{}",
         String::from_utf8_lossy(&resumed.stderr)
     );
-    assert!(stdout.contains("8 trials resumed"), "{stdout}");
+    assert!(stdout.contains("10 trials resumed"), "{stdout}");
 
     // Bad input is refused before anything runs.
     let bad = Command::new(env!("CARGO_BIN_EXE_empowered"))

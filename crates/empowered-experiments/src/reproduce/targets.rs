@@ -59,14 +59,24 @@ pub fn target_of(spec: &AlgorithmSpec) -> Option<f64> {
                 (None, h) => h,
             }
         }
+        AlgorithmSpec::ContextualEmpowered(e) => {
+            match (&e.target_outcome_std, e.target_outcome_entropy) {
+                (Some(s), _) => entropy_of_std(s).ok(),
+                (None, h) => h,
+            }
+        }
         _ => None,
     }
 }
 
 /// The β a trial needed: the median β of its last [`LAST_UPDATES`] updates.
 fn trial_beta<Tr>(t: &TrialResult<Tr>) -> f64 {
-    let mut b: Vec<f64> = t
-        .records
+    records_beta(&t.records)
+}
+
+/// The median β of the last [`LAST_UPDATES`] targeted updates among `records`.
+pub(crate) fn records_beta(records: &[IterationRecord]) -> f64 {
+    let mut b: Vec<f64> = records
         .iter()
         .filter_map(|r| r.target.as_ref().map(|x| x.beta))
         .collect();
@@ -74,7 +84,7 @@ fn trial_beta<Tr>(t: &TrialResult<Tr>) -> f64 {
     median(tail)
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
+pub(crate) fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {
         return f64::NAN;
     }
@@ -139,7 +149,7 @@ fn rows<Tr>(results: &ExperimentResults<Tr>) -> Vec<TargetRow> {
 }
 
 /// `x` with three significant digits (scientific outside 0.01–10⁴).
-fn sig(x: f64) -> String {
+pub(crate) fn sig(x: f64) -> String {
     if !x.is_finite() {
         return "–".into();
     }

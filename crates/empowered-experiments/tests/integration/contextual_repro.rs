@@ -72,13 +72,17 @@ fn tiny_reproduction_resumes_after_an_interrupt() {
         "| cES β=2.5 |",
         "cES β=1000 vs cREPS: per-context outcome entropy",
         "cES β=2.5 keeps ≥ 90 % of cREPS's reward improvement",
+        "| cES σ*=0.05 |",
+        "| cES σ*=0.06 |",
+        "Diversity target: a spread σ* per outcome dimension within a context",
         "covariance floor acted in",
         "effective sample size",
         "Wall time of the task's runs",
     ] {
         assert!(table.contains(needle), "table lacks {needle:?}:\n{table}");
     }
-    // Per task: the dual's convergence, the entropy and the reward claims, each judged.
+    // Per task: the dual's convergence, the entropy, the reward and the target claims,
+    // each judged.
     let ids: Vec<&str> = report.claims.iter().map(|c| c.id.as_str()).collect();
     assert_eq!(
         ids,
@@ -86,9 +90,11 @@ fn tiny_reproduction_resumes_after_an_interrupt() {
             "contextual.contextual-reaching.converged",
             "contextual.contextual-reaching.entropy-above-reps",
             "contextual.contextual-reaching.reward-kept",
+            "contextual.contextual-reaching.target.ces_sigma_0.05",
             "contextual.contextual-table-tennis.converged",
             "contextual.contextual-table-tennis.entropy-above-reps",
             "contextual.contextual-table-tennis.reward-kept",
+            "contextual.contextual-table-tennis.target.ces_sigma_0.06",
         ]
     );
     assert!(
@@ -99,12 +105,12 @@ fn tiny_reproduction_resumes_after_an_interrupt() {
 
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(summary["claims"].as_array().unwrap().len(), 6);
+    assert_eq!(summary["claims"].as_array().unwrap().len(), 8);
     let tasks = summary["experiments"].as_array().unwrap();
     assert_eq!(tasks.len(), 2);
     for t in tasks {
         let rows = t["settings"]["summaries"].as_array().unwrap();
-        assert_eq!(rows.len(), 4);
+        assert_eq!(rows.len(), 5, "cREPS, three β and the target");
         for row in rows {
             // Every update keeps the KL bound on the weights.
             assert!(row["max_kl"].as_f64().unwrap() <= 0.5 * (1.0 + 1e-6));
@@ -119,7 +125,11 @@ fn tiny_reproduction_resumes_after_an_interrupt() {
         }
         assert_eq!(t["settings"]["test_contexts"].as_array().unwrap().len(), 10);
     }
-    assert_eq!(report.figures.len(), 3);
+    assert_eq!(
+        report.figures.len(),
+        4,
+        "outcomes ×2, learning curves, targets"
+    );
     for png in &report.figures {
         let bytes = std::fs::read(png).unwrap();
         let reader = png::Decoder::new(std::io::Cursor::new(bytes))
@@ -152,7 +162,11 @@ fn tiny_reproduction_resumes_after_an_interrupt() {
         ..options(interrupted.clone(), 2, 2)
     })
     .unwrap();
-    assert_eq!(resumed.resumed, 2 * 4 * 2 - 3);
+    assert_eq!(
+        resumed.resumed,
+        2 * 5 * 2 - 3,
+        "2 tasks × 5 settings × 2 trials"
+    );
     assert_eq!(stored(&interrupted), full, "the resumed run's trials");
     assert_eq!(resumed.claims, report.claims);
     let strip = |t: &str| {

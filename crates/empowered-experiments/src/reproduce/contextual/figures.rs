@@ -65,6 +65,9 @@ pub(super) fn figures(
         results,
         out.join("fig_contextual_learning_curves"),
     )?);
+    if let Some(f) = super::targets::figure(results, &out.join("fig_contextual_targets"))? {
+        figures.push(f);
+    }
     Ok(figures)
 }
 

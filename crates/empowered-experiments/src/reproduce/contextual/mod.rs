@@ -2,8 +2,9 @@
 //! contextual tasks: reaching with a target drawn from a box, and table tennis against
 //! incoming balls drawn from a ball-gun range.
 //!
-//! **Protocol.** Per task, 5 trials of contextual REPS and of contextual Empowered Skills
-//! at three β, each iteration with 50 training contexts; after training each policy is
+//! **Protocol.** Per task, 5 trials of contextual REPS, of contextual Empowered Skills
+//! at three β and at a diversity target ([`targets`]), each iteration with 50 training
+//! contexts; after training each policy is
 //! evaluated on held-out test contexts ([`crate::contextual_runner`] gives the streams
 //! and the evaluation). The claim (issue 12): at its middle β, contextual Empowered
 //! Skills has a per-context outcome entropy above contextual REPS's by more than
@@ -20,6 +21,7 @@
 //! `docs/reproductions/contextual.md`.
 
 mod figures;
+pub mod targets;
 
 use empowered_tasks::contextual::ContextualTableTennisConfig;
 use empowered_tasks::table_tennis::LostReturn;
@@ -55,7 +57,8 @@ pub fn table_tennis_config() -> ContextualTableTennisConfig {
     c
 }
 
-/// The settings of one task: contextual REPS and contextual Empowered Skills at `betas`.
+/// The β settings of one task: contextual REPS and contextual Empowered Skills at `betas`
+/// (the reproduction adds a target row, [`targets::target_setting`]).
 pub fn settings(betas: &[f64]) -> Vec<SettingSpec> {
     std::iter::once(SettingSpec::new(AlgorithmSpec::ContextualReps(
         ContextualRepsSpec::default(),
@@ -78,7 +81,10 @@ pub fn settings(betas: &[f64]) -> Vec<SettingSpec> {
 /// The two experiments' configurations: contextual reaching (75 iterations) and
 /// contextual table tennis (100 iterations), 5 trials each unless `opts` says otherwise.
 pub fn experiment_configs(opts: &ReproduceOptions) -> [ExperimentConfig; 2] {
-    let config = |task: &str, options: Option<toml::Table>, betas: &[f64], iterations: usize| {
+    let config = |task: &str,
+                  options: Option<toml::Table>,
+                  (betas, target): (&[f64], f64),
+                  iterations: usize| {
         ExperimentConfig {
             name: task.into(),
             seed: opts.seed,
@@ -90,7 +96,11 @@ pub fn experiment_configs(opts: &ReproduceOptions) -> [ExperimentConfig; 2] {
                 name: task.into(),
                 options,
             },
-            settings: settings(betas),
+            // The β rows, then the diversity target on the task's 2-D outcome.
+            settings: settings(betas)
+                .into_iter()
+                .chain(std::iter::once(targets::target_setting(target, 2)))
+                .collect(),
             final_samples: 50,
             budget: empowered::Budget::default(),
         }
@@ -103,11 +113,19 @@ pub fn experiment_configs(opts: &ReproduceOptions) -> [ExperimentConfig; 2] {
     ))
     .expect("a valid TOML table");
     [
-        config("contextual-reaching", None, &super::reaching::BETAS, 75),
+        config(
+            "contextual-reaching",
+            None,
+            (&super::reaching::BETAS, targets::REACHING_TARGET_STD),
+            75,
+        ),
         config(
             "contextual-table-tennis",
             Some(tt),
-            &super::table_tennis::BETAS,
+            (
+                &super::table_tennis::BETAS,
+                targets::TABLE_TENNIS_TARGET_STD,
+            ),
             100,
         ),
     ]
@@ -143,12 +161,20 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<ReproduceReport, ExperimentE
 
 fn reps_and_middle(r: &ContextualResults) -> Option<(&ContextualSummary, &ContextualSummary)> {
     let reps = r.summaries.iter().find(|s| s.beta.is_none())?;
-    let es: Vec<&ContextualSummary> = r.summaries.iter().filter(|s| s.beta.is_some()).collect();
+    // The fixed-β settings; a target setting's β is found per update.
+    let es: Vec<&ContextualSummary> = r
+        .summaries
+        .iter()
+        .zip(&r.config.settings)
+        .filter(|(s, spec)| s.beta.is_some() && !spec.algorithm.has_target())
+        .map(|(s, _)| s)
+        .collect();
     Some((reps, es.get(es.len() / 2).copied()?))
 }
 
 /// The claims of issue 12 on one task: the middle β's per-context outcome entropy above
-/// contextual REPS's, at most a small cost in reward, and the dual's convergence.
+/// contextual REPS's, at most a small cost in reward, and the dual's convergence; then the
+/// diversity target's (issue 19).
 pub fn claims(r: &ContextualResults) -> Vec<Claim> {
     let id = |s: &str| format!("contextual.{}.{s}", r.config.task.name);
     let statuses: Vec<(String, f64, usize)> = r
@@ -207,6 +233,7 @@ pub fn claims(r: &ContextualResults) -> Vec<Claim> {
         .number("kept", mid.kept_improvement)
         .holds(mid.kept_improvement >= KEPT_IMPROVEMENT),
     );
+    out.extend(targets::claims(r));
     out
 }
 
@@ -242,8 +269,10 @@ fn markdown(results: &[ContextualResults], claims: &[Claim]) -> String {
                 100.0 * row.floor_share
             );
         }
+        s += "\n";
+        s += &targets::table(r, 2, (100.0, "cm"));
         let prefix = format!("contextual.{}.", r.config.task.name);
-        s += "\nClaims:\n\n";
+        s += "Claims:\n\n";
         for c in claims.iter().filter(|c| c.id.starts_with(&prefix)) {
             s += &format!("- {}\n", c.line());
         }

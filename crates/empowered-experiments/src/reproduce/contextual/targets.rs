@@ -1,0 +1,235 @@
+//! The diversity-target rows of the contextual reproduction: contextual Empowered Skills
+//! told a spread per outcome dimension within a context (`target_outcome_std`), with β
+//! found in every update as the multiplier of E_c\[H(O | c)\] ≥ h*
+//! (`docs/diversity-target.md`, §6). The update measures its target on the training batch
+//! through a linear-Gaussian model of O given c; the claim is checked on the held-out
+//! evaluation instead, the final policy's per-context outcome entropy (a Gaussian fitted to
+//! each test context's successful rollouts, averaged over the contexts), which is
+//! E_c\[H(O | c)\] itself.
+
+use std::path::{Path, PathBuf};
+
+use empowered_plot::{learning_curves, palette, CurvePanel, CurveSeries, LearningCurves, Rgb};
+
+use crate::config::SettingSpec;
+use crate::contextual_runner::ContextualResults;
+use crate::experiment::Stat;
+use crate::reproduce::claim::Claim;
+use crate::reproduce::figures::plot_error;
+use crate::reproduce::targets::{
+    median, records_beta, sig, spread_of_entropy, target_of, LAST_UPDATES, TARGET_TOLERANCE,
+    TARGET_TRIAL_SHARE,
+};
+use crate::spec::{AlgorithmSpec, ContextualEmpoweredSpec};
+use crate::ExperimentError;
+
+/// The per-context spread of contextual reaching's target row (m, per coordinate of the
+/// middle joint): the larger of the plain reproduction's two, which the Quality-Diversity
+/// comparison uses too. Fixed before any contextual targeted run by the rule of
+/// `docs/diversity-target.md` §7 (strictly between cREPS's per-context spread, 1.5 mm, and
+/// the largest the box allows).
+pub const REACHING_TARGET_STD: f64 = 0.05;
+
+/// The per-context spread of contextual table tennis's target row (m, per coordinate of the
+/// landing point): the middle of the plain reproduction's 3 / 6 / 10 cm, by the same rule
+/// (cREPS's per-context spread 0.7 cm).
+pub const TABLE_TENNIS_TARGET_STD: f64 = 0.06;
+
+/// A contextual Empowered Skills setting with the target spread `std` in each of `dim`
+/// outcome dimensions; β starts at 0, so the first search starts at one reward standard
+/// deviation.
+pub fn target_setting(std: f64, dim: usize) -> SettingSpec {
+    SettingSpec::new(AlgorithmSpec::ContextualEmpowered(
+        ContextualEmpoweredSpec {
+            epsilon: None,
+            beta: 0.0,
+            target_outcome_entropy: None,
+            target_outcome_std: Some(vec![std; dim]),
+            quadrature: None,
+            nu_bound: None,
+        },
+    ))
+}
+
+/// One target setting's numbers, per trial: the final per-context outcome entropy and
+/// the β needed; and the share of all updates that met the target.
+struct Row {
+    index: usize,
+    target: f64,
+    final_h: Vec<f64>,
+    beta: Vec<f64>,
+    reached: f64,
+}
+
+impl Row {
+    fn within(&self) -> usize {
+        self.final_h
+            .iter()
+            .filter(|h| (*h - self.target).abs() <= TARGET_TOLERANCE)
+            .count()
+    }
+}
+
+fn rows(r: &ContextualResults) -> Vec<Row> {
+    r.config
+        .settings
+        .iter()
+        .enumerate()
+        .filter_map(|(i, s)| target_of(&s.algorithm).map(|h| (i, h)))
+        .map(|(index, target)| {
+            let trials = &r.trials[index];
+            let updates: Vec<bool> = trials
+                .iter()
+                .flat_map(|t| t.records.iter().filter_map(|x| x.target.as_ref()))
+                .map(|t| t.reached)
+                .collect();
+            Row {
+                index,
+                target,
+                final_h: trials
+                    .iter()
+                    .map(|t| t.evaluation.outcome_entropy)
+                    .collect(),
+                beta: trials.iter().map(|t| records_beta(&t.records)).collect(),
+                reached: updates.iter().filter(|x| **x).count() as f64
+                    / updates.len().max(1) as f64,
+            }
+        })
+        .collect()
+}
+
+/// Per target setting: its final per-context outcome entropy ends within
+/// [`TARGET_TOLERANCE`] nats of the target in at least [`TARGET_TRIAL_SHARE`] of the trials.
+pub fn claims(r: &ContextualResults) -> Vec<Claim> {
+    let n = r.config.trials;
+    let needed = (TARGET_TRIAL_SHARE * n as f64).ceil() as usize;
+    rows(r)
+        .iter()
+        .map(|row| {
+            let label = &r.summaries[row.index].label;
+            let mean = Stat::of(&row.final_h).mean;
+            Claim::new(
+                format!(
+                    "contextual.{}.target.{}",
+                    r.config.task.name,
+                    r.config.settings[row.index].slug()
+                ),
+                format!(
+                    "{}: {label} ends within {TARGET_TOLERANCE} nats of its target {:.2} (per-context outcome entropy, held-out contexts) in ≥ {needed} of {n} trials",
+                    r.task, row.target
+                ),
+            )
+            .ours(format!(
+                "{} of {n} (final per-context outcome entropy {mean:.2}, β {})",
+                row.within(),
+                sig(median(row.beta.clone()))
+            ))
+            .number("within", row.within() as f64)
+            .number("target", row.target)
+            .number("final_entropy", mean)
+            .number("beta", median(row.beta.clone()))
+            .holds(row.within() >= needed)
+        })
+        .collect()
+}
+
+/// The task's target rows as a markdown table (empty without target settings): the
+/// per-context spread each achieved (in `unit` = outcome units × `scale`), the β it needed,
+/// and the reward.
+pub fn table(r: &ContextualResults, dim: usize, (scale, unit): (f64, &str)) -> String {
+    let rows = rows(r);
+    if rows.is_empty() {
+        return String::new();
+    }
+    let n = r.config.trials;
+    let mut s = format!(
+        "Diversity target: a spread σ* per outcome dimension within a context (h* = {dim}·ln(σ*·√(2πe)) nats), β found in every update as the multiplier of E_c[H(O | c)] ≥ h* on the training batch (`docs/diversity-target.md` §6). Per-context outcome entropy: of the final policy on the held-out contexts, mean ± std over trials; achieved spread: the σ of an isotropic Gaussian with that entropy; β needed: per trial the median β of its last {LAST_UPDATES} updates, median and range over trials; met: trials within {TARGET_TOLERANCE} nats of h*; at target: the share of all updates whose reweighted batch met h*.\n\n| setting | h* [nats] | per-context outcome entropy | achieved spread [{unit}] | β needed | met | at target | mean reward |\n|---|---|---|---|---|---|---|---|\n"
+    );
+    for row in &rows {
+        let h = Stat::of(&row.final_h);
+        let finite: Vec<f64> = row.beta.iter().copied().filter(|b| b.is_finite()).collect();
+        let lo = finite.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = finite.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let sum = &r.summaries[row.index];
+        s += &format!(
+            "| {} | {:.2} | {:.2} ± {:.2} | {} | {} ({}–{}) | {}/{n} | {:.0} % | {} ± {} |\n",
+            sum.label,
+            row.target,
+            h.mean,
+            h.std,
+            sig(spread_of_entropy(h.mean, dim) * scale),
+            sig(median(finite.clone())),
+            sig(lo),
+            sig(hi),
+            row.within(),
+            100.0 * row.reached,
+            sig(sum.mean_reward.mean),
+            sig(sum.mean_reward.std),
+        );
+    }
+    s + "\n"
+}
+
+/// β and the entropy the update reached on its reweighted training batch (the target's
+/// own measure, mean ± std over trials) beside h* (grey), per target setting of both tasks.
+/// `None` without target settings.
+pub fn figure(
+    results: &[ContextualResults],
+    stem: &Path,
+) -> Result<Option<PathBuf>, ExperimentError> {
+    let mut beta = Vec::new();
+    let mut entropy = Vec::new();
+    for r in results {
+        for row in rows(r) {
+            let trials = &r.trials[row.index];
+            let label = format!("{}: {}", r.task, r.summaries[row.index].label);
+            let updates = trials
+                .iter()
+                .map(|t| t.records.iter().filter(|x| x.target.is_some()).count())
+                .min()
+                .unwrap_or(0);
+            let at = |i: usize, f: fn(&empowered::TargetReport) -> f64| -> Vec<f64> {
+                trials
+                    .iter()
+                    .filter_map(|t| t.records[i].target.as_ref().map(f))
+                    .collect()
+            };
+            let colour = palette(entropy.len() / 2);
+            let medians = (0..updates).map(|i| median(at(i, |t| t.beta))).collect();
+            beta.push(CurveSeries::new(label.clone(), medians).with_color(colour));
+            let (m, sd): (Vec<f64>, Vec<f64>) = (0..updates)
+                .map(|i| {
+                    let s = Stat::of(&at(i, |t| t.achieved_entropy));
+                    (s.mean, s.std)
+                })
+                .unzip();
+            entropy.push(
+                CurveSeries::new(format!("{label}: reached"), m)
+                    .with_std(sd)
+                    .with_color(colour),
+            );
+            let h = vec![row.target; updates];
+            entropy.push(CurveSeries::new(format!("{label}: h*"), h).with_color(Rgb::GREY));
+        }
+    }
+    if beta.is_empty() {
+        return Ok(None);
+    }
+    let fig = LearningCurves::new(vec![
+        CurvePanel::new(
+            "β used by each update (median over trials)",
+            "β (reward units, symmetric log)",
+            beta,
+        )
+        .symlog(1e-3),
+        CurvePanel::new(
+            "E_c[H(O | c)] of the reweighted batch, and h* (grey)",
+            "entropy [nats]",
+            entropy,
+        ),
+    ])
+    .with_title(
+        "Contextual diversity targets: β and the per-context outcome entropy over the iterations",
+    );
+    Ok(Some(learning_curves(&fig, stem).map_err(plot_error)?.png))
+}
