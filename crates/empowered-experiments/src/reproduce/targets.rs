@@ -16,7 +16,7 @@ use crate::experiment::{ExperimentResults, Stat};
 use crate::reproduce::claim::Claim;
 use crate::reproduce::figures::plot_error;
 use crate::reproduce::table::fmt;
-use crate::runner::{IterationRecord, TrialResult};
+use crate::runner::IterationRecord;
 use crate::spec::{AlgorithmSpec, EmpoweredSpec};
 use crate::ExperimentError;
 
@@ -69,12 +69,7 @@ pub fn target_of(spec: &AlgorithmSpec) -> Option<f64> {
     }
 }
 
-/// The β a trial needed: the median β of its last [`LAST_UPDATES`] updates.
-fn trial_beta<Tr>(t: &TrialResult<Tr>) -> f64 {
-    records_beta(&t.records)
-}
-
-/// The median β of the last [`LAST_UPDATES`] targeted updates among `records`.
+/// The β a trial needed: the median β of the last [`LAST_UPDATES`] targeted updates among `records`.
 pub(crate) fn records_beta(records: &[IterationRecord]) -> f64 {
     let mut b: Vec<f64> = records
         .iter()
@@ -101,17 +96,75 @@ fn target_measure(r: &IterationRecord) -> f64 {
         .unwrap_or(r.outcome_entropy)
 }
 
-/// One target setting's numbers: per trial the final outcome entropy and the β needed.
-struct TargetRow {
-    index: usize,
-    target: f64,
-    final_h: Vec<f64>,
-    beta: Vec<f64>,
-    reached: f64,
+/// One target setting's numbers: per trial the final outcome entropy and the β needed,
+/// and the share of all its updates that met the target.
+pub(crate) struct TargetRow {
+    pub(crate) index: usize,
+    pub(crate) target: f64,
+    pub(crate) final_h: Vec<f64>,
+    pub(crate) beta: Vec<f64>,
+    pub(crate) reached: f64,
 }
 
 impl TargetRow {
-    fn within(&self) -> usize {
+    /// The row of setting `index` with target `target` from its trials, each given as its
+    /// records and its final outcome entropy in the claim's measure (`None`: no number).
+    pub(crate) fn of<'a>(
+        index: usize,
+        target: f64,
+        trials: impl IntoIterator<Item = (&'a [IterationRecord], Option<f64>)>,
+    ) -> TargetRow {
+        let (mut final_h, mut beta, mut met, mut updates) = (Vec::new(), Vec::new(), 0, 0);
+        for (records, h) in trials {
+            final_h.extend(h);
+            beta.push(records_beta(records));
+            for t in records.iter().filter_map(|r| r.target.as_ref()) {
+                updates += 1;
+                met += usize::from(t.reached);
+            }
+        }
+        TargetRow {
+            index,
+            target,
+            final_h,
+            beta,
+            reached: met as f64 / updates.max(1) as f64,
+        }
+    }
+
+    /// The claim that the row ends within [`TARGET_TOLERANCE`] nats of its target in at
+    /// least [`TARGET_TRIAL_SHARE`] of its `n` trials: `id`, the setting's `label`, what the
+    /// final entropy is measured on (`on`, appended to the statement) and its `name`.
+    pub(crate) fn claim(
+        &self,
+        id: String,
+        label: &str,
+        (on, name): (&str, &str),
+        n: usize,
+    ) -> Claim {
+        let needed = (TARGET_TRIAL_SHARE * n as f64).ceil() as usize;
+        let mean = Stat::of(&self.final_h).mean;
+        let beta = median(self.beta.clone());
+        Claim::new(
+            id,
+            format!(
+                "{label} ends within {TARGET_TOLERANCE} nats of its target {:.2}{on} in ≥ {needed} of {n} trials",
+                self.target
+            ),
+        )
+        .ours(format!(
+            "{} of {n} ({name} {mean:.2}, β {})",
+            self.within(),
+            sig(beta)
+        ))
+        .number("within", self.within() as f64)
+        .number("target", self.target)
+        .number("final_entropy", mean)
+        .number("beta", beta)
+        .holds(self.within() >= needed)
+    }
+
+    pub(crate) fn within(&self) -> usize {
         self.final_h
             .iter()
             .filter(|h| (*h - self.target).abs() <= TARGET_TOLERANCE)
@@ -119,31 +172,21 @@ impl TargetRow {
     }
 }
 
-fn rows<Tr>(results: &ExperimentResults<Tr>) -> Vec<TargetRow> {
-    results
-        .config
-        .settings
+/// The settings with a diversity target: (index, h*).
+pub(crate) fn targeted(settings: &[SettingSpec]) -> impl Iterator<Item = (usize, f64)> + '_ {
+    settings
         .iter()
         .enumerate()
         .filter_map(|(i, s)| target_of(&s.algorithm).map(|h| (i, h)))
+}
+
+fn rows<Tr>(results: &ExperimentResults<Tr>) -> Vec<TargetRow> {
+    targeted(&results.config.settings)
         .map(|(index, target)| {
-            let trials = &results.trials[index];
-            let updates: Vec<bool> = trials
+            let trials = results.trials[index]
                 .iter()
-                .flat_map(|t| t.records.iter().filter_map(|r| r.target.as_ref()))
-                .map(|t| t.reached)
-                .collect();
-            TargetRow {
-                index,
-                target,
-                final_h: trials
-                    .iter()
-                    .filter_map(|t| t.records.last().map(target_measure))
-                    .collect(),
-                beta: trials.iter().map(trial_beta).collect(),
-                reached: updates.iter().filter(|r| **r).count() as f64
-                    / updates.len().max(1) as f64,
-            }
+                .map(|t| (t.records.as_slice(), t.records.last().map(target_measure)));
+            TargetRow::of(index, target, trials)
         })
         .collect()
 }
@@ -243,29 +286,18 @@ pub fn target_table<Tr>(
 /// [`TARGET_TRIAL_SHARE`] of the trials.
 pub fn target_claims<Tr>(results: &ExperimentResults<Tr>, prefix: &str) -> Vec<Claim> {
     let n = results.config.trials;
-    let needed = (TARGET_TRIAL_SHARE * n as f64).ceil() as usize;
     rows(results)
         .iter()
         .map(|r| {
-            let label = &results.summaries[r.index].label;
-            let mean = Stat::of(&r.final_h).mean;
-            Claim::new(
-                format!("{prefix}.target.{}", results.config.settings[r.index].slug()),
+            r.claim(
                 format!(
-                    "{label} ends within {TARGET_TOLERANCE} nats of its target {:.2} in ≥ {needed} of {n} trials",
-                    r.target
+                    "{prefix}.target.{}",
+                    results.config.settings[r.index].slug()
                 ),
+                &results.summaries[r.index].label,
+                ("", "final outcome entropy"),
+                n,
             )
-            .ours(format!(
-                "{} of {n} (final outcome entropy {mean:.2}, β {})",
-                r.within(),
-                sig(median(r.beta.clone()))
-            ))
-            .number("within", r.within() as f64)
-            .number("target", r.target)
-            .number("final_entropy", mean)
-            .number("beta", median(r.beta.clone()))
-            .holds(r.within() >= needed)
         })
         .collect()
 }

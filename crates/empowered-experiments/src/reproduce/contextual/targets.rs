@@ -17,8 +17,7 @@ use crate::experiment::Stat;
 use crate::reproduce::claim::Claim;
 use crate::reproduce::figures::plot_error;
 use crate::reproduce::targets::{
-    median, records_beta, sig, spread_of_entropy, target_of, LAST_UPDATES, TARGET_TOLERANCE,
-    TARGET_TRIAL_SHARE,
+    median, sig, spread_of_entropy, targeted, TargetRow, LAST_UPDATES, TARGET_TOLERANCE,
 };
 use crate::spec::{AlgorithmSpec, ContextualEmpoweredSpec};
 use crate::ExperimentError;
@@ -51,49 +50,13 @@ pub fn target_setting(std: f64, dim: usize) -> SettingSpec {
     ))
 }
 
-/// One target setting's numbers, per trial: the final per-context outcome entropy and
-/// the β needed; and the share of all updates that met the target.
-struct Row {
-    index: usize,
-    target: f64,
-    final_h: Vec<f64>,
-    beta: Vec<f64>,
-    reached: f64,
-}
-
-impl Row {
-    fn within(&self) -> usize {
-        self.final_h
-            .iter()
-            .filter(|h| (*h - self.target).abs() <= TARGET_TOLERANCE)
-            .count()
-    }
-}
-
-fn rows(r: &ContextualResults) -> Vec<Row> {
-    r.config
-        .settings
-        .iter()
-        .enumerate()
-        .filter_map(|(i, s)| target_of(&s.algorithm).map(|h| (i, h)))
+fn rows(r: &ContextualResults) -> Vec<TargetRow> {
+    targeted(&r.config.settings)
         .map(|(index, target)| {
-            let trials = &r.trials[index];
-            let updates: Vec<bool> = trials
+            let trials = r.trials[index]
                 .iter()
-                .flat_map(|t| t.records.iter().filter_map(|x| x.target.as_ref()))
-                .map(|t| t.reached)
-                .collect();
-            Row {
-                index,
-                target,
-                final_h: trials
-                    .iter()
-                    .map(|t| t.evaluation.outcome_entropy)
-                    .collect(),
-                beta: trials.iter().map(|t| records_beta(&t.records)).collect(),
-                reached: updates.iter().filter(|x| **x).count() as f64
-                    / updates.len().max(1) as f64,
-            }
+                .map(|t| (t.records.as_slice(), Some(t.evaluation.outcome_entropy)));
+            TargetRow::of(index, target, trials)
         })
         .collect()
 }
@@ -101,34 +64,22 @@ fn rows(r: &ContextualResults) -> Vec<Row> {
 /// Per target setting: its final per-context outcome entropy ends within
 /// [`TARGET_TOLERANCE`] nats of the target in at least [`TARGET_TRIAL_SHARE`] of the trials.
 pub fn claims(r: &ContextualResults) -> Vec<Claim> {
-    let n = r.config.trials;
-    let needed = (TARGET_TRIAL_SHARE * n as f64).ceil() as usize;
     rows(r)
         .iter()
         .map(|row| {
-            let label = &r.summaries[row.index].label;
-            let mean = Stat::of(&row.final_h).mean;
-            Claim::new(
+            row.claim(
                 format!(
                     "contextual.{}.target.{}",
                     r.config.task.name,
                     r.config.settings[row.index].slug()
                 ),
-                format!(
-                    "{}: {label} ends within {TARGET_TOLERANCE} nats of its target {:.2} (per-context outcome entropy, held-out contexts) in ≥ {needed} of {n} trials",
-                    r.task, row.target
+                &format!("{}: {}", r.task, r.summaries[row.index].label),
+                (
+                    " (per-context outcome entropy, held-out contexts)",
+                    "final per-context outcome entropy",
                 ),
+                r.config.trials,
             )
-            .ours(format!(
-                "{} of {n} (final per-context outcome entropy {mean:.2}, β {})",
-                row.within(),
-                sig(median(row.beta.clone()))
-            ))
-            .number("within", row.within() as f64)
-            .number("target", row.target)
-            .number("final_entropy", mean)
-            .number("beta", median(row.beta.clone()))
-            .holds(row.within() >= needed)
         })
         .collect()
 }
