@@ -62,7 +62,8 @@ fn rows(r: &ContextualResults) -> Vec<TargetRow> {
 }
 
 /// Per target setting: its final per-context outcome entropy ends within
-/// [`TARGET_TOLERANCE`] nats of the target in at least [`TARGET_TRIAL_SHARE`] of the trials.
+/// [`TARGET_TOLERANCE`] nats of the target in at least
+/// [`TARGET_TRIAL_SHARE`](crate::reproduce::targets::TARGET_TRIAL_SHARE) of the trials.
 pub fn claims(r: &ContextualResults) -> Vec<Claim> {
     rows(r)
         .iter()
