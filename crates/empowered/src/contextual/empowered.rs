@@ -26,7 +26,7 @@ use crate::error::{check_len, Error};
 use crate::outcome::{BoxRegion, Quadrature};
 use crate::reps::standardize;
 
-use super::target::conditional_outcome_entropy;
+use super::target::conditional_entropy_on;
 use crate::algorithm::TargetReport;
 use crate::empowered::target::{search, target_weights, Evaluation};
 
@@ -319,11 +319,7 @@ fn update(
         }
         Some(h) => {
             let entropy = |w: &[f64]| {
-                conditional_outcome_entropy(
-                    &outcomes,
-                    batch.contexts,
-                    &target_weights(w, batch.failed),
-                )
+                conditional_entropy_on(&outcomes, &psi, &target_weights(w, batch.failed))
             };
             let reps = {
                 let (sol, refined) = solve(0.0);

@@ -380,7 +380,7 @@ mod contextual {
                 assert!((target.target_entropy - h).abs() < 1e-12);
                 assert!(target.beta >= 0.0 && target.beta.is_finite());
                 let w = vec![1.0 / thetas.len() as f64; thetas.len()];
-                last_h = conditional_outcome_entropy(&thetas, &cs, &w);
+                last_h = conditional_outcome_entropy(&thetas, &cs, &cfg.value_features, &w);
             }
             // The policy's conditional spread ends near the target (the reward alone
             // would shrink it to nothing, and 25 steps reach 30 cm from 5 cm).
