@@ -30,7 +30,7 @@ CONFIG_DOCS = {
     'ContextualEmpoweredConfig': {
         'epsilon': ('f64', 'KL bound ε on the joint (> 0).'),
         'beta': ('f64', "Weight β (≥ 0) of the expected conditional outcome entropy, in reward units. With a diversity target it is only the first update's starting guess."),
-        'target_outcome_entropy': ('Option<f64>', "A diversity target in nats on E_c[H(O | c)] of the reweighted batch (measured as `conditional_outcome_entropy`); β becomes the constraint's multiplier. Excludes `target_outcome_std`. Where the outcome mean bends with the context, the measure reads the bend as spread and the policy ends narrower than asked (0.3 and 1.2 cm for 5 and 6 cm targets in `docs/reproductions/contextual.md`, 2026-12-22)."),
+        'target_outcome_entropy': ('Option<f64>', "A diversity target in nats on E_c[H(O | c)] of the reweighted batch (measured as `conditional_outcome_entropy`); β becomes the constraint's multiplier. Excludes `target_outcome_std`. Roll each context out several times in a batch (the measure then takes the spread within the repeated contexts): with one rollout per context it is taken around a mean linear in c, and where the outcome mean bends with the context it reads the bend as spread, so the policy ends narrower than asked (0.3 and 1.2 cm for 5 and 6 cm targets in `docs/reproductions/contextual.md`)."),
         'target_outcome_std': ('Option<Vec<f64>>', 'The same target as one spread σ_j per outcome dimension within a context, in outcome units, converted to Σ_j ln(σ_j·√(2πe)).'),
         'target_search': ('TargetSearch', 'The per-update search for β under a target.'),
         'seed': ('u64', 'Seed of the sampling and centre-drawing streams.'),

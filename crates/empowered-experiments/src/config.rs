@@ -153,6 +153,7 @@ const KEYS: [(&str, &[&str]); 7] = [
             "target_outcome_std",
             "quadrature",
             "nu_bound",
+            "rollouts_per_context",
         ],
     ),
     (
@@ -358,6 +359,13 @@ impl ExperimentConfig {
             s.algorithm
                 .validate(&self.defaults())
                 .map_err(|e| ExperimentError::Config(format!("settings[{i}]: {e}")))?;
+            let k = s.algorithm.rollouts_per_context();
+            if k == 0 || self.samples % k != 0 {
+                return bad(format!(
+                    "settings[{i}]: rollouts_per_context = {k} must be at least 1 and divide                      samples = {}",
+                    self.samples
+                ));
+            }
             if !slugs.insert(s.slug()) {
                 return bad(format!(
                     "settings[{i}]: label {:?} is used twice",

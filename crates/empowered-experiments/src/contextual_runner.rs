@@ -4,7 +4,8 @@
 //! and tells the batch; after training the policy is evaluated on held-out contexts.
 //!
 //! **Streams.** Training contexts of iteration t of trial k come from
-//! `(seed, TRAIN_CONTEXTS, k, t, i)`, the task's own noise of their rollouts from
+//! `(seed, TRAIN_CONTEXTS, k, t, i)` (with `rollouts_per_context` = m, context i of
+//! samples / m, each rolled out m times), the task's own noise of their rollouts from
 //! `(seed, TRAIN_ROLLOUTS, k, t, i)`, the algorithm's sampling from
 //! `(seed, ALGORITHM, k)`: trial k of every setting sees the same contexts. The
 //! [`TEST_CONTEXTS`] held-out contexts come from `(seed, TEST_CONTEXTS, j)`, their
@@ -212,6 +213,22 @@ pub struct ContextualResults {
     pub seconds: f64,
 }
 
+/// The training contexts of one iteration: `samples / per_context` contexts drawn by
+/// [`draw_contexts`], each repeated `per_context` times in place (with 1, the drawn
+/// contexts themselves).
+pub fn training_contexts(
+    region: &ContextRegion,
+    (samples, per_context): (usize, usize),
+    seed: u64,
+    path: &[u64],
+) -> Vec<Vec<f64>> {
+    let per_context = per_context.max(1);
+    draw_contexts(region, samples / per_context, seed, path)
+        .into_iter()
+        .flat_map(|c| std::iter::repeat_n(c, per_context))
+        .collect()
+}
+
 /// Draws `n` contexts uniformly from the box, context i from `(seed, path…, i)`.
 pub fn draw_contexts(region: &ContextRegion, n: usize, seed: u64, path: &[u64]) -> Vec<Vec<f64>> {
     (0..n)
@@ -347,10 +364,11 @@ pub fn run_contextual_trial<T: ContextualTask>(
         )));
     };
     let mut records = Vec::with_capacity(config.iterations);
+    let per_context = setting.algorithm.rollouts_per_context();
     for t in 0..config.iterations {
-        let contexts = draw_contexts(
+        let contexts = training_contexts(
             task.context_region(),
-            config.samples,
+            (config.samples, per_context),
             seed,
             &[tags::TRAIN_CONTEXTS, trial as u64, t as u64],
         );
@@ -531,4 +549,40 @@ fn summarize(
             }
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn repeated_training_contexts_are_the_first_draws_each_repeated() {
+        let region = ContextRegion::new(vec![0.0, -1.0], vec![1.0, 1.0]).unwrap();
+        let path = [tags::TRAIN_CONTEXTS, 3, 7];
+        let single = training_contexts(&region, (50, 1), 11, &path);
+        assert_eq!(single, draw_contexts(&region, 50, 11, &path));
+        let grouped = training_contexts(&region, (50, 5), 11, &path);
+        assert_eq!(grouped.len(), 50);
+        for (i, c) in grouped.iter().enumerate() {
+            assert_eq!(c, &single[i / 5], "sample {i}");
+        }
+    }
+
+    #[test]
+    fn rollouts_per_context_must_divide_the_samples() {
+        let config = |k: usize| {
+            ExperimentConfig::from_toml(&format!(
+                "name = \"x\"\ntrials = 1\niterations = 1\nsamples = 50\n[task]\nname = \"contextual-reaching\"\n[[settings]]\nalgorithm = \"contextual-empowered\"\nbeta = 1.0\nrollouts_per_context = {k}\n"
+            ))
+            .unwrap()
+        };
+        assert!(config(5).validate().is_ok());
+        for k in [0, 7] {
+            let e = config(k).validate().unwrap_err().to_string();
+            assert!(
+                e.contains("rollouts_per_context") && e.contains("divide"),
+                "{e}"
+            );
+        }
+    }
 }

@@ -178,6 +178,13 @@ pub struct ContextualEmpoweredSpec {
     /// The bound on |ν| of the dual.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub nu_bound: Option<f64>,
+    /// Training rollouts per drawn context (default 1): each iteration draws
+    /// samples / k contexts and rolls each out k times (k must divide the samples). With
+    /// k ≥ 2 a diversity target is measured within the repeated contexts, exactly whatever
+    /// the shape of the outcome mean, instead of around a mean linear in the context
+    /// (`empowered::contextual::target`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rollouts_per_context: Option<usize>,
 }
 
 /// Options of mixture Empowered Skills (`empowered::mixture`).
@@ -331,9 +338,13 @@ impl AlgorithmSpec {
             AlgorithmSpec::Cmaes(_) => "CMA-ES".into(),
             AlgorithmSpec::ContextualReps(_) => "cREPS".into(),
             AlgorithmSpec::ContextualEmpowered(s) => format!(
-                "cES {}",
+                "cES {}{}",
                 target_label(s.target_outcome_entropy, s.target_outcome_std.as_deref())
-                    .unwrap_or_else(|| format!("β={}", s.beta))
+                    .unwrap_or_else(|| format!("β={}", s.beta)),
+                match s.rollouts_per_context {
+                    Some(k) if k > 1 => format!(" {k}/context"),
+                    _ => String::new(),
+                }
             ),
             AlgorithmSpec::MixtureEmpowered(s) => format!(
                 "mES K₀={} {}",
@@ -357,6 +368,15 @@ impl AlgorithmSpec {
                 s.target_outcome_entropy.is_some() || s.target_outcome_std.is_some()
             }
             _ => false,
+        }
+    }
+
+    /// Training rollouts per drawn context of a contextual setting (1 unless it says
+    /// otherwise).
+    pub fn rollouts_per_context(&self) -> usize {
+        match self {
+            AlgorithmSpec::ContextualEmpowered(s) => s.rollouts_per_context.unwrap_or(1),
+            _ => 1,
         }
     }
 

@@ -72,8 +72,8 @@ fn tiny_reproduction_resumes_after_an_interrupt() {
         "| cES β=2.5 |",
         "cES β=1000 vs cREPS: per-context outcome entropy",
         "cES β=2.5 keeps ≥ 90 % of cREPS's reward improvement",
-        "| cES σ*=0.05 |",
-        "| cES σ*=0.06 |",
+        "| cES σ*=0.05 5/context |",
+        "| cES σ*=0.06 5/context |",
         "Diversity target: a spread σ* per outcome dimension within a context",
         "covariance floor acted in",
         "effective sample size",
@@ -90,11 +90,11 @@ fn tiny_reproduction_resumes_after_an_interrupt() {
             "contextual.contextual-reaching.converged",
             "contextual.contextual-reaching.entropy-above-reps",
             "contextual.contextual-reaching.reward-kept",
-            "contextual.contextual-reaching.target.ces_sigma_0.05",
+            "contextual.contextual-reaching.target.ces_sigma_0.05_5_context",
             "contextual.contextual-table-tennis.converged",
             "contextual.contextual-table-tennis.entropy-above-reps",
             "contextual.contextual-table-tennis.reward-kept",
-            "contextual.contextual-table-tennis.target.ces_sigma_0.06",
+            "contextual.contextual-table-tennis.target.ces_sigma_0.06_5_context",
         ]
     );
     assert!(

@@ -26,7 +26,7 @@ use crate::error::{check_len, Error};
 use crate::outcome::{BoxRegion, Quadrature};
 use crate::reps::standardize;
 
-use super::target::conditional_entropy_on;
+use super::target::{conditional_entropy_on, mean_regressors};
 use crate::algorithm::TargetReport;
 use crate::empowered::target::{search, target_weights, Evaluation};
 
@@ -318,8 +318,9 @@ fn update(
             (sol, refined, config.beta)
         }
         Some(h) => {
+            let mean_model = mean_regressors(batch.contexts);
             let entropy = |w: &[f64]| {
-                conditional_entropy_on(&outcomes, &psi, &target_weights(w, batch.failed))
+                conditional_entropy_on(&outcomes, &mean_model, &target_weights(w, batch.failed))
             };
             let reps = {
                 let (sol, refined) = solve(0.0);

@@ -1,59 +1,93 @@
 //! The diversity target of contextual Empowered Skills: E_c\[H(O | c)\] ≥ h*, with β as the
 //! constraint's multiplier (derivation in `docs/diversity-target.md`, §6).
 //!
-//! The batch holds one outcome per context, so the conditional entropy of the reweighted
-//! batch is measured through a Gaussian model of O given c whose mean is linear in the
-//! update's value features ψ(c) (quadratic in c by default): the weighted least-squares fit
-//! of the outcomes on (1, ψ(c)) and the entropy of its weighted residual covariance. The
-//! features are those in which the dual already models how the value depends on the
-//! context; a mean that bends beyond them still adds its curvature to the measured spread
-//! (with linear features, the arcs of contextual reaching counted as 5 cm of spread:
-//! `docs/reproductions/contextual.md`). β is found by the same safeguarded root search as in
-//! the plain algorithm ([`crate::empowered::target`]), each evaluation one fixed-β solve of
-//! the contextual dual, so every candidate, and the chosen one, satisfies the KL bound.
+//! The conditional entropy of the reweighted batch is the entropy of a Gaussian residual
+//! around a model of the outcome mean given the context, fitted by weighted least squares:
+//!
+//! - **when the batch repeats contexts** (several rollouts of one context), the mean of
+//!   each distinct context: the residual is the spread within the contexts, exact
+//!   whatever the shape of the outcome mean, and in the update's units;
+//! - **otherwise** (one rollout per context), a mean linear in (1, c). Where the outcome
+//!   mean bends with the context, the bend adds to the measured spread: on contextual
+//!   reaching and table tennis it counted as 5 cm of spread, and the policies ended 3–5
+//!   nats narrower than asked (`docs/reproductions/contextual.md`). A mean quadratic in c
+//!   halved that bias on reaching's 2-D contexts but needs 28 parameters for table
+//!   tennis's 6-D ones, beyond the 20–30 effective samples of a 50-sample batch.
+//!
+//! β is found by the same safeguarded root search as in the plain algorithm
+//! ([`crate::empowered::target`]), each evaluation one fixed-β solve of the contextual
+//! dual, so every candidate, and the chosen one, satisfies the KL bound.
 
 use nalgebra::DMatrix;
 
-use super::policy::FeatureMap;
 use super::reps::standardized_value_features;
 use crate::empowered::target::HALF_LN_2PI_E;
 
 /// The entropy (nats) of the Gaussian conditional O | c fitted to `outcomes` and
-/// `contexts` with the normalised `weights`, its mean linear in (1, φ(c)) for the feature
-/// map `features` (contextual Empowered Skills measures its target with its value
-/// features, [`ContextualEmpoweredConfig::value_features`](crate::contextual::ContextualEmpoweredConfig::value_features)).
+/// `contexts` with the normalised `weights`: around the mean of each distinct context
+/// when the batch repeats contexts (bit-equal ones), around a mean linear in (1, c)
+/// otherwise.
 ///
-/// The fit regresses o on x = (1, φ(c)) by weighted least squares; the residual covariance
-/// Σ = Σ_i w_i e_i e_iᵀ is scaled by n_eff/(n_eff − p), with n_eff = 1/Σ w_i² and p the
-/// rank of x on the weights' support, which makes it unbiased under uniform weights (and
-/// reduces to the plain algorithm's 1/(1 − Σ w²) where the context is constant). The
-/// result is ½·ln det(2πe·Σ), eigenvalues floored at 1e-300 so that collapsed weights give
-/// a very negative finite number.
+/// The fit regresses o on x, (1, c) or the indicators of the distinct contexts, by
+/// weighted least squares; the residual covariance Σ = Σ_i w_i e_i e_iᵀ is scaled by
+/// n_eff/(n_eff − p), with n_eff = 1/Σ w_i² and p the rank of x on the weights' support,
+/// which makes it unbiased under uniform weights (and reduces to the plain algorithm's
+/// 1/(1 − Σ w²) where the context is constant). The result is ½·ln det(2πe·Σ),
+/// eigenvalues floored at 1e-300 so that collapsed weights give a very negative finite
+/// number.
 ///
 /// ```
 /// use empowered::contextual::target::conditional_outcome_entropy;
-/// use empowered::contextual::ContextFeatures;
-/// // o = 2c² + noise of std 0.1: quadratic features explain the bend, and the entropy
-/// // is the noise's; linear features count the bend as spread.
-/// let contexts: Vec<Vec<f64>> = (0..400).map(|i| vec![(i as f64 * 0.618).fract()]).collect();
+/// // o = 2c² + noise of std 0.1, five rollouts of each of 80 contexts: the spread within
+/// // the contexts is the noise's, whatever the bend of the mean.
+/// let contexts: Vec<Vec<f64>> = (0..400).map(|i| vec![((i / 5) as f64 * 0.618).fract()]).collect();
 /// let outcomes: Vec<Vec<f64>> = contexts.iter().enumerate()
-///     .map(|(i, c)| vec![2.0 * c[0] * c[0] + 0.1 * ((i as f64 * 0.7548).fract() - 0.5) * 12f64.sqrt()])
+///     .map(|(i, c)| {
+///         let u = ((i * i) as f64 * 0.7548 + i as f64 * 0.3).fract();
+///         vec![2.0 * c[0] * c[0] + 0.1 * (u - 0.5) * 12f64.sqrt()]
+///     })
 ///     .collect();
 /// let w = vec![1.0 / 400.0; 400];
 /// let noise = 0.1f64.ln() + 1.4189385332046727;
-/// let h = conditional_outcome_entropy(&outcomes, &contexts, &ContextFeatures::Quadratic, &w);
+/// let h = conditional_outcome_entropy(&outcomes, &contexts, &w);
 /// assert!((h - noise).abs() < 0.05);
-/// let linear = conditional_outcome_entropy(&outcomes, &contexts, &ContextFeatures::Linear, &w);
-/// assert!(linear > noise + 0.3);
+/// // One rollout per context: the linear mean leaves the bend in the residual.
+/// let single: Vec<Vec<f64>> = (0..400).map(|i| vec![contexts[i][0] + 1e-9 * i as f64]).collect();
+/// assert!(conditional_outcome_entropy(&outcomes, &single, &w) > noise + 0.3);
 /// ```
 pub fn conditional_outcome_entropy(
     outcomes: &[Vec<f64>],
     contexts: &[Vec<f64>],
-    features: &dyn FeatureMap,
     weights: &[f64],
 ) -> f64 {
-    let (psi, _) = standardized_value_features(features, contexts);
-    conditional_entropy_on(outcomes, &psi, weights)
+    conditional_entropy_on(outcomes, &mean_regressors(contexts), weights)
+}
+
+/// The regressors of the outcome mean, without the constant: the indicators of the
+/// distinct contexts but the first when some context repeats, the contexts themselves
+/// (standardised) otherwise.
+pub(crate) fn mean_regressors(contexts: &[Vec<f64>]) -> DMatrix<f64> {
+    let n = contexts.len();
+    let mut distinct: Vec<&[f64]> = Vec::new();
+    let mut group = Vec::with_capacity(n);
+    for c in contexts {
+        let key = |d: &&[f64]| {
+            d.len() == c.len() && d.iter().zip(c).all(|(a, b)| a.to_bits() == b.to_bits())
+        };
+        let g = match distinct.iter().position(key) {
+            Some(g) => g,
+            None => {
+                distinct.push(c);
+                distinct.len() - 1
+            }
+        };
+        group.push(g);
+    }
+    if distinct.len() < n {
+        DMatrix::from_fn(n, distinct.len() - 1, |i, j| f64::from(group[i] == j + 1))
+    } else {
+        standardized_value_features(&super::ContextFeatures::Linear, contexts).0
+    }
 }
 
 /// [`conditional_outcome_entropy`] on the regressors `psi` (N × q, without the constant),
@@ -104,7 +138,6 @@ pub(crate) fn conditional_entropy_on(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::contextual::ContextFeatures;
     use crate::metrics::weighted_gaussian_fit_entropy;
 
     #[test]
@@ -118,11 +151,8 @@ mod tests {
         let total: f64 = w.iter().sum();
         let w: Vec<f64> = w.iter().map(|v| v / total).collect();
         let plain = weighted_gaussian_fit_entropy(&outcomes, &w);
-        for features in [ContextFeatures::Linear, ContextFeatures::Quadratic] {
-            // The constant features are dropped: the fit is the weighted mean, of rank 1.
-            let h = conditional_outcome_entropy(&outcomes, &contexts, &features, &w);
-            assert!((h - plain).abs() < 1e-9, "{features:?}: {h} {plain}");
-        }
+        let h = conditional_outcome_entropy(&outcomes, &contexts, &w);
+        assert!((h - plain).abs() < 1e-9, "{h} {plain}");
     }
 
     #[test]
@@ -132,27 +162,62 @@ mod tests {
         // spread is 0.29 (0.18 nats).
         let contexts: Vec<Vec<f64>> = (0..20).map(|i| vec![i as f64 / 20.0]).collect();
         let outcomes = contexts.clone();
-        let h = conditional_outcome_entropy(
-            &outcomes,
-            &contexts,
-            &ContextFeatures::Linear,
-            &[0.05; 20],
-        );
+        let h = conditional_outcome_entropy(&outcomes, &contexts, &[0.05; 20]);
         assert!(h < -30.0 && h.is_finite(), "{h}");
     }
 
     #[test]
-    fn collinear_features_count_once_in_the_correction() {
-        // Two contexts that are copies of each other: x = (1, c, c) has rank 2, and the
-        // correction counts 2 parameters, as for the one context alone.
-        let one: Vec<Vec<f64>> = (0..30).map(|i| vec![(i as f64 * 0.618).fract()]).collect();
-        let two: Vec<Vec<f64>> = one.iter().map(|c| vec![c[0], c[0]]).collect();
-        let outcomes: Vec<Vec<f64>> = (0..30)
-            .map(|i| vec![one[i][0] + (i as f64 * 0.382).fract()])
+    fn repeated_contexts_give_the_pooled_spread_within_them() {
+        // Three rollouts of each of 12 contexts whose mean jumps around: under uniform
+        // weights the measure is the pooled within-context covariance with N − G degrees
+        // of freedom, computed here directly.
+        let (g, k) = (12, 3);
+        let contexts: Vec<Vec<f64>> = (0..g * k)
+            .map(|i| vec![((i / k) as f64 * 0.618).fract(), (i / k) as f64])
             .collect();
-        let w = vec![1.0 / 30.0; 30];
-        let a = conditional_outcome_entropy(&outcomes, &one, &ContextFeatures::Linear, &w);
-        let b = conditional_outcome_entropy(&outcomes, &two, &ContextFeatures::Linear, &w);
-        assert!((a - b).abs() < 1e-9, "{a} {b}");
+        let outcomes: Vec<Vec<f64>> = (0..g * k)
+            .map(|i| {
+                let c = &contexts[i];
+                let jump = (7.0 * c[0]).sin() * 3.0 + c[1] * c[1];
+                vec![
+                    jump + (i as f64 * 0.7548).fract(),
+                    -jump + (i as f64 * 0.382).fract(),
+                ]
+            })
+            .collect();
+        let n = (g * k) as f64;
+        let mut cov = [[0.0; 2]; 2];
+        for grp in 0..g {
+            let rows = &outcomes[grp * k..(grp + 1) * k];
+            let m: Vec<f64> = (0..2)
+                .map(|j| rows.iter().map(|o| o[j]).sum::<f64>() / k as f64)
+                .collect();
+            for o in rows {
+                for a in 0..2 {
+                    for b in 0..2 {
+                        cov[a][b] += (o[a] - m[a]) * (o[b] - m[b]) / (n - g as f64);
+                    }
+                }
+            }
+        }
+        let det = cov[0][0] * cov[1][1] - cov[0][1] * cov[1][0];
+        let expected = 2.0 * HALF_LN_2PI_E + 0.5 * det.ln();
+        let h = conditional_outcome_entropy(&outcomes, &contexts, &vec![1.0 / n; g * k]);
+        assert!((h - expected).abs() < 1e-9, "{h} {expected}");
+    }
+
+    #[test]
+    fn a_context_whose_rollouts_all_failed_leaves_the_count() {
+        // Zero weight on every rollout of one context: its indicator column is zero on
+        // the weights' support and does not count as a parameter.
+        let contexts: Vec<Vec<f64>> = (0..20).map(|i| vec![(i / 4) as f64]).collect();
+        let outcomes: Vec<Vec<f64>> = (0..20)
+            .map(|i| vec![(i / 4) as f64 * 10.0 + (i as f64 * 0.618).fract()])
+            .collect();
+        let mut w = vec![1.0 / 16.0; 20];
+        w[16..].iter_mut().for_each(|v| *v = 0.0);
+        let h = conditional_outcome_entropy(&outcomes, &contexts, &w);
+        let kept = conditional_outcome_entropy(&outcomes[..16], &contexts[..16], &w[..16]);
+        assert!((h - kept).abs() < 1e-9, "{h} {kept}");
     }
 }

@@ -380,7 +380,7 @@ mod contextual {
                 assert!((target.target_entropy - h).abs() < 1e-12);
                 assert!(target.beta >= 0.0 && target.beta.is_finite());
                 let w = vec![1.0 / thetas.len() as f64; thetas.len()];
-                last_h = conditional_outcome_entropy(&thetas, &cs, &cfg.value_features, &w);
+                last_h = conditional_outcome_entropy(&thetas, &cs, &w);
             }
             // The policy's conditional spread ends near the target (the reward alone
             // would shrink it to nothing, and 25 steps reach 30 cm from 5 cm).
@@ -389,6 +389,59 @@ mod contextual {
                 "σ* = {std}: E_c H(O | c) of the last batch {last_h:.3}, target {h:.3}"
             );
         }
+    }
+
+    #[test]
+    fn repeated_contexts_hold_the_target_within_them_where_the_mean_bends() {
+        // The outcome bends with the context, o = (θ₀ + 3c², θ₁); a policy linear in c
+        // cannot follow the bend, so around a mean linear in c the bend reads as
+        // spread. Four rollouts of each of 10 contexts measure the spread within them.
+        let std = 0.1;
+        let cfg = config(std);
+        let h = entropy_of_std(&[std, std]).unwrap();
+        let mut es = ContextualEmpoweredSkills::new(policy(0.09), region(), cfg.clone()).unwrap();
+        let bend = |thetas: &[Vec<f64>], cs: &[Vec<f64>]| -> Vec<Vec<f64>> {
+            thetas
+                .iter()
+                .zip(cs)
+                .map(|(t, c)| vec![t[0] + 3.0 * c[0] * c[0], t[1]])
+                .collect()
+        };
+        let (mut within, mut single) = (f64::NAN, f64::NAN);
+        for t in 0..25 {
+            let cs: Vec<Vec<f64>> = contexts(t)[..10]
+                .iter()
+                .flat_map(|c| std::iter::repeat_n(c.clone(), 4))
+                .collect();
+            let thetas = es.ask(&cs).unwrap();
+            let outcomes = bend(&thetas, &cs);
+            let r = rewards(&thetas, &cs);
+            let report = es
+                .tell(&ContextualBatch::with_outcomes(&cs, &thetas, &r, &outcomes))
+                .unwrap();
+            assert!(
+                report.kl <= cfg.epsilon * (1.0 + 1e-9),
+                "update {t}: KL {}",
+                report.kl
+            );
+            let w = vec![1.0 / cs.len() as f64; cs.len()];
+            within = conditional_outcome_entropy(&outcomes, &cs, &w);
+            // The same batch told as distinct contexts (shifted by a rounding error).
+            let apart: Vec<Vec<f64>> = cs
+                .iter()
+                .enumerate()
+                .map(|(i, c)| vec![c[0] + 1e-12 * i as f64])
+                .collect();
+            single = conditional_outcome_entropy(&outcomes, &apart, &w);
+        }
+        assert!(
+            (within - h).abs() < 0.5,
+            "within the contexts {within:.3}, target {h:.3}"
+        );
+        assert!(
+            single > within + 0.5,
+            "one rollout per context {single:.3}, within {within:.3}"
+        );
     }
 
     #[test]

@@ -34,6 +34,13 @@ pub const REACHING_TARGET_STD: f64 = 0.05;
 /// (cREPS's per-context spread 0.7 cm).
 pub const TABLE_TENNIS_TARGET_STD: f64 = 0.06;
 
+/// Training rollouts per context of the target rows: 10 distinct contexts of 5 rollouts
+/// each in a batch of 50, so that the target is measured within the contexts (exact
+/// whatever the outcome mean does) with n_eff − 10 ≈ 15 residual degrees of freedom at
+/// the batches' effective sample size of 23–28; 25 pairs would leave about none. Fixed
+/// by that rule before the run, after the one-rollout measure failed (see the module doc).
+pub const ROLLOUTS_PER_CONTEXT: usize = 5;
+
 /// A contextual Empowered Skills setting with the target spread `std` in each of `dim`
 /// outcome dimensions; β starts at 0, so the first search starts at one reward standard
 /// deviation.
@@ -46,6 +53,7 @@ pub fn target_setting(std: f64, dim: usize) -> SettingSpec {
             target_outcome_std: Some(vec![std; dim]),
             quadrature: None,
             nu_bound: None,
+            rollouts_per_context: Some(ROLLOUTS_PER_CONTEXT),
         },
     ))
 }
