@@ -126,6 +126,36 @@ def test_contextual_target_keeps_the_kl_bound_and_reports_beta():
         em.ContextualEmpoweredSkills(dist, 1, [-2, -2], [2, 2], target_outcome_std=[9.0, 9.0])
 
 
+def test_contextual_target_measures_within_repeated_contexts():
+    # The outcome bends with the context (o = θ + (3c², 0)): around a mean linear in c the
+    # bend reads as spread; five rollouts of each of 8 contexts measure within them.
+    dist = em.Gaussian(np.zeros(2), 0.01 * np.eye(2))
+
+    def target_report(c):
+        ces = em.ContextualEmpoweredSkills(
+            dist, 1, [-5, -5], [5, 5], target_outcome_std=[0.1, 0.1], epsilon=0.5, seed=1,
+            quadrature={"grid_points_per_dim": 16},
+        )
+        thetas = ces.ask(c)
+        outcomes = thetas + np.hstack([3 * c**2, 0 * c])
+        rewards = -((thetas - np.hstack([c, -c])) ** 2).sum(axis=1)
+        return ces.tell(thetas, c, rewards, outcomes).to_dict()["target"], outcomes
+
+    repeated = np.repeat(np.linspace(-1, 1, 8), 5)[:, None]
+    apart = repeated + 1e-12 * np.arange(40)[:, None]
+    within, outcomes = target_report(repeated)
+    linear, same = target_report(apart)
+    np.testing.assert_allclose(outcomes, same, atol=1e-9)
+    # REPS's reweighting narrows the batch, so the within-context measure lies below the
+    # unweighted pooled spread within the contexts, and far below the linear one.
+    resid = outcomes - np.repeat(outcomes.reshape(8, 5, 2).mean(axis=1), 5, axis=0)
+    pooled = resid.T @ resid / (40 - 8)
+    unweighted = 0.5 * np.log(np.linalg.det(2 * np.pi * np.e * pooled))
+    assert within["reps_entropy"] < unweighted + 0.1
+    assert linear["reps_entropy"] > unweighted + 1.0
+    assert within["achieved_entropy"] >= within["target_entropy"] - 1e-6 or not within["reached"]
+
+
 def _with_stand_ins(es):
     # 8 of 50 rollouts "failed": their outcomes are stand-ins on a corner of the box.
     thetas = es.ask()
