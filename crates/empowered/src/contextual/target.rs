@@ -29,10 +29,11 @@ use crate::empowered::target::HALF_LN_2PI_E;
 /// otherwise.
 ///
 /// The fit regresses o on x, (1, c) or the indicators of the distinct contexts, by
-/// weighted least squares; the residual covariance Σ = Σ_i w_i e_i e_iᵀ is scaled by
-/// n_eff/(n_eff − p), with n_eff = 1/Σ w_i² and p the rank of x on the weights' support,
-/// which makes it unbiased under uniform weights (and reduces to the plain algorithm's
-/// 1/(1 − Σ w²) where the context is constant). The result is ½·ln det(2πe·Σ),
+/// weighted least squares; the residual covariance Σ = Σ_i w_i e_i e_iᵀ is divided by
+/// 1 − tr(W·X(XᵀWX)⁻¹XᵀW), the share of the weights the fitted mean does not take, which
+/// makes it unbiased for any fixed weights (with uniform weights 1 − p/N for a design of
+/// rank p; with the indicators of the contexts 1 − Σ_g Σ_{i∈g} w_i²/W_g; where the context
+/// is constant the plain algorithm's 1 − Σ w²). The result is ½·ln det(2πe·Σ),
 /// eigenvalues floored at 1e-300 so that collapsed weights give a very negative finite
 /// number.
 ///
@@ -112,20 +113,28 @@ pub(crate) fn conditional_entropy_on(
     // The SVD's least squares keeps features that are collinear on the weights' support
     // (a rank-deficient x) from blowing up the coefficients.
     let svd = xw.clone().svd(true, true);
-    let rank = svd
+    // The weighted trace of the hat matrix, tr(W·X(XᵀWX)⁻¹XᵀW) = Σ_i w_i P_ii with P the
+    // projection onto the scaled design's columns: the share of the weights the fit of
+    // the mean takes, so that E[Σ w e²] = (1 − it)·σ² for fixed weights.
+    let u = svd.u.as_ref().expect("the SVD was asked for U");
+    let mut leverage = 0.0;
+    for (k, _) in svd
         .singular_values
         .iter()
-        .filter(|s| **s > RANK_TOL)
-        .count();
+        .enumerate()
+        .filter(|(_, s)| **s > RANK_TOL)
+    {
+        leverage += (0..n)
+            .map(|i| weights[i].max(0.0) * u[(i, k)].powi(2))
+            .sum::<f64>();
+    }
     let coef = svd
         .solve(&ow, RANK_TOL)
         .unwrap_or_else(|_| DMatrix::zeros(p, d));
     let resid = ow - xw * coef;
     let mut cov = resid.transpose() * resid;
-    let sum_w2: f64 = weights.iter().map(|w| w * w).sum();
-    let n_eff = if sum_w2 > 0.0 { 1.0 / sum_w2 } else { 0.0 };
-    if n_eff > rank as f64 + 1e-9 {
-        cov *= n_eff / (n_eff - rank as f64);
+    if leverage < 1.0 - 1e-9 {
+        cov /= 1.0 - leverage;
     }
     let log_det: f64 = cov
         .symmetric_eigenvalues()
@@ -204,6 +213,35 @@ mod tests {
         let expected = 2.0 * HALF_LN_2PI_E + 0.5 * det.ln();
         let h = conditional_outcome_entropy(&outcomes, &contexts, &vec![1.0 / n; g * k]);
         assert!((h - expected).abs() < 1e-9, "{h} {expected}");
+    }
+
+    #[test]
+    fn the_weighted_correction_is_unbiased_for_fixed_weights() {
+        // Eight contexts of five rollouts, weights ∝ 1 + (i mod 7)², noise N(0, 1) around
+        // means far apart: the mean of exp(2(H − ½ln 2πe)) = σ² over 4,000 draws is 1. The
+        // uniform-weights correction n_eff/(n_eff − 8) is 4–5 % too wide here.
+        use rand_distr::{Distribution, StandardNormal};
+        let (g, k) = (8, 5);
+        let n = g * k;
+        let w: Vec<f64> = (0..n).map(|i| 1.0 + ((i % 7) as f64).powi(2)).collect();
+        let total: f64 = w.iter().sum();
+        let w: Vec<f64> = w.iter().map(|v| v / total).collect();
+        let contexts: Vec<Vec<f64>> = (0..n).map(|i| vec![(i / k) as f64]).collect();
+        let psi = mean_regressors(&contexts);
+        let mut rng = crate::rng::stream(3, &[1]);
+        let draws = 4000;
+        let mut mean = 0.0;
+        for _ in 0..draws {
+            let o: Vec<Vec<f64>> = (0..n)
+                .map(|i| {
+                    let e: f64 = StandardNormal.sample(&mut rng);
+                    vec![3.0 * (i / k) as f64 + e]
+                })
+                .collect();
+            let h = conditional_entropy_on(&o, &psi, &w);
+            mean += (2.0 * (h - HALF_LN_2PI_E)).exp() / draws as f64;
+        }
+        assert!((mean - 1.0).abs() < 0.02, "mean corrected variance {mean}");
     }
 
     #[test]

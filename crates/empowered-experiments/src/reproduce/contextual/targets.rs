@@ -1,11 +1,13 @@
 //! The diversity-target rows of the contextual reproduction: contextual Empowered Skills
 //! told a spread per outcome dimension within a context (`target_outcome_std`), with β
 //! found in every update as the multiplier of E_c\[H(O | c)\] ≥ h*
-//! (`docs/diversity-target.md`, §6). The update measures its target on the training batch
-//! through a linear-Gaussian model of O given c; the claim is checked on the held-out
-//! evaluation instead, the final policy's per-context outcome entropy (a Gaussian fitted to
-//! each test context's successful rollouts, averaged over the contexts), which is
-//! E_c\[H(O | c)\] itself.
+//! (`docs/diversity-target.md`, §6). The rows roll each training context out
+//! [`ROLLOUTS_PER_CONTEXT`] times, so that the update measures its target within the
+//! repeated contexts (with one rollout per context, around a mean linear in c, the bend of
+//! the outcome mean read as spread and the rows ended 3–5 nats narrower than asked); the
+//! claim is checked on the held-out evaluation instead, the final policy's per-context
+//! outcome entropy (a Gaussian fitted to each test context's successful rollouts, averaged
+//! over the contexts), which is E_c\[H(O | c)\] itself.
 
 use std::path::{Path, PathBuf};
 
@@ -38,7 +40,7 @@ pub const TABLE_TENNIS_TARGET_STD: f64 = 0.06;
 /// each in a batch of 50, so that the target is measured within the contexts (exact
 /// whatever the outcome mean does) with n_eff − 10 ≈ 15 residual degrees of freedom at
 /// the batches' effective sample size of 23–28; 25 pairs would leave about none. Fixed
-/// by that rule before the run, after the one-rollout measure failed (see the module doc).
+/// by that rule before the run, after the one-rollout measure had failed.
 pub const ROLLOUTS_PER_CONTEXT: usize = 5;
 
 /// A contextual Empowered Skills setting with the target spread `std` in each of `dim`
