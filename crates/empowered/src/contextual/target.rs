@@ -6,7 +6,7 @@
 //!
 //! - **when the batch repeats contexts** (several rollouts of one context), the mean of
 //!   each distinct context: the residual is the spread within the contexts, exact
-//!   whatever the shape of the outcome mean, and in the update's units;
+//!   whatever the shape of the outcome mean;
 //! - **otherwise** (one rollout per context), a mean linear in (1, c). Where the outcome
 //!   mean bends with the context, the bend adds to the measured spread: on contextual
 //!   reaching and table tennis it counted as 5 cm of spread, and the policies ended 3–5
@@ -17,6 +17,8 @@
 //! β is found by the same safeguarded root search as in the plain algorithm
 //! ([`crate::empowered::target`]), each evaluation one fixed-β solve of the contextual
 //! dual, so every candidate, and the chosen one, satisfies the KL bound.
+
+use std::collections::HashMap;
 
 use nalgebra::DMatrix;
 
@@ -69,21 +71,17 @@ pub fn conditional_outcome_entropy(
 /// (standardised) otherwise.
 pub(crate) fn mean_regressors(contexts: &[Vec<f64>]) -> DMatrix<f64> {
     let n = contexts.len();
-    let mut distinct: Vec<&[f64]> = Vec::new();
-    let mut group = Vec::with_capacity(n);
-    for c in contexts {
-        let key = |d: &&[f64]| {
-            d.len() == c.len() && d.iter().zip(c).all(|(a, b)| a.to_bits() == b.to_bits())
-        };
-        let g = match distinct.iter().position(key) {
-            Some(g) => g,
-            None => {
-                distinct.push(c);
-                distinct.len() - 1
-            }
-        };
-        group.push(g);
-    }
+    // Bit-equal contexts share a key; a map keeps large batches of distinct contexts linear.
+    let mut distinct: HashMap<Vec<u64>, usize> = HashMap::new();
+    let group: Vec<usize> = contexts
+        .iter()
+        .map(|c| {
+            let next = distinct.len();
+            *distinct
+                .entry(c.iter().map(|v| v.to_bits()).collect())
+                .or_insert(next)
+        })
+        .collect();
     if distinct.len() < n {
         DMatrix::from_fn(n, distinct.len() - 1, |i, j| f64::from(group[i] == j + 1))
     } else {
@@ -116,18 +114,18 @@ pub(crate) fn conditional_entropy_on(
     // The weighted trace of the hat matrix, tr(W·X(XᵀWX)⁻¹XᵀW) = Σ_i w_i P_ii with P the
     // projection onto the scaled design's columns: the share of the weights the fit of
     // the mean takes, so that E[Σ w e²] = (1 − it)·σ² for fixed weights.
-    let u = svd.u.as_ref().expect("the SVD was asked for U");
-    let mut leverage = 0.0;
-    for (k, _) in svd
-        .singular_values
-        .iter()
-        .enumerate()
-        .filter(|(_, s)| **s > RANK_TOL)
-    {
-        leverage += (0..n)
-            .map(|i| weights[i].max(0.0) * u[(i, k)].powi(2))
-            .sum::<f64>();
-    }
+    let leverage = svd.u.as_ref().map_or(0.0, |u| {
+        svd.singular_values
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| **s > RANK_TOL)
+            .map(|(k, _)| {
+                (0..n)
+                    .map(|i| weights[i].max(0.0) * u[(i, k)].powi(2))
+                    .sum::<f64>()
+            })
+            .sum()
+    });
     let coef = svd
         .solve(&ow, RANK_TOL)
         .unwrap_or_else(|_| DMatrix::zeros(p, d));
