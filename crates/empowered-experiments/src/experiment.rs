@@ -3,17 +3,18 @@
 
 use std::collections::BTreeMap;
 use std::path::Path;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 use empowered::SolverStatus;
 use empowered_tasks::Task;
 use indicatif::{ProgressBar, ProgressStyle};
-use rayon::prelude::*;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::config::ExperimentConfig;
 use crate::runner::{run_trial, IterationRecord, Observer, TrialResult};
+use crate::spec::AlgorithmSpec;
 use crate::store::{OpenMode, Store, StoredTrial};
 use crate::ExperimentError;
 
@@ -246,6 +247,22 @@ impl Observer for Progress {
     }
 }
 
+/// A scheduling hint: the kind of a setting's update, most expensive first. A diversity
+/// target solves the dual several times per update (3), Empowered Skills, contextual and
+/// mixture, one dual with an outcome quadrature (2), MORE fits a quadratic surrogate (1),
+/// REPS, contextual REPS and CMA-ES need microseconds (0). Only the order in which the
+/// trials start depends on it.
+fn cost_rank(spec: &AlgorithmSpec) -> u8 {
+    match spec {
+        _ if spec.has_target() => 3,
+        AlgorithmSpec::Empowered(_)
+        | AlgorithmSpec::ContextualEmpowered(_)
+        | AlgorithmSpec::MixtureEmpowered(_) => 2,
+        AlgorithmSpec::More(_) => 1,
+        AlgorithmSpec::Reps(_) | AlgorithmSpec::ContextualReps(_) | AlgorithmSpec::Cmaes(_) => 0,
+    }
+}
+
 /// The one driver of every experiment: opens the results folder (fresh, `--resume` or
 /// `--force`), loads the finished trials, runs the missing (setting, trial) jobs in
 /// parallel with `run`, stores each as soon as it finishes and shows progress. Returns
@@ -310,30 +327,47 @@ where
         }),
     };
     let first_error: Mutex<Option<ExperimentError>> = Mutex::new(None);
-    let fresh: Vec<(usize, R)> = jobs
-        .par_iter()
-        .enumerate()
-        .filter(|(j, _)| done[*j].is_none())
-        .filter_map(|(j, &(s, t))| {
-            if first_error.lock().map(|e| e.is_some()).unwrap_or(true) {
-                return None;
-            }
-            let r = run(s, t, &progress)
-                .and_then(|r| store.save_trial(&config.settings[s].slug(), &r).map(|_| r));
-            match r {
-                Ok(r) => {
-                    progress.on_trial(&config.settings[s].label(), t);
-                    Some((j, r))
-                }
-                Err(e) => {
-                    if let Ok(mut slot) = first_error.lock() {
-                        slot.get_or_insert(e);
+    // The missing jobs, the settings of the most expensive kind first (`cost_rank`), each
+    // worker taking the next one as it becomes free: list scheduling in this order leaves
+    // the cheap trials for the end, where they fill the time in which one worker would
+    // otherwise wait for the other's last expensive trial. No result depends on the
+    // order: every trial's random streams derive from (seed, setting, trial).
+    let mut queue: Vec<usize> = (0..jobs.len()).filter(|&j| done[j].is_none()).collect();
+    queue.sort_by_key(|&j| std::cmp::Reverse(cost_rank(&config.settings[jobs[j].0].algorithm)));
+    let next = AtomicUsize::new(0);
+    let finished: Mutex<Vec<(usize, R)>> = Mutex::new(Vec::with_capacity(queue.len()));
+    let workers = rayon::current_num_threads().clamp(1, queue.len().max(1));
+    rayon::scope(|scope| {
+        for _ in 0..workers {
+            scope.spawn(|_| {
+                while let Some(&j) = queue.get(next.fetch_add(1, Ordering::Relaxed)) {
+                    if first_error.lock().map(|e| e.is_some()).unwrap_or(true) {
+                        break;
                     }
-                    None
+                    let (s, t) = jobs[j];
+                    let r = run(s, t, &progress)
+                        .and_then(|r| store.save_trial(&config.settings[s].slug(), &r).map(|_| r));
+                    match r {
+                        Ok(r) => {
+                            progress.on_trial(&config.settings[s].label(), t);
+                            if let Ok(mut f) = finished.lock() {
+                                f.push((j, r));
+                            }
+                        }
+                        Err(e) => {
+                            if let Ok(mut slot) = first_error.lock() {
+                                slot.get_or_insert(e);
+                            }
+                            break;
+                        }
+                    }
                 }
-            }
-        })
-        .collect();
+            });
+        }
+    });
+    let fresh = finished
+        .into_inner()
+        .map_err(|_| ExperimentError::Io("a trial's worker panicked".into()))?;
     if let Some(b) = &progress.bar {
         b.finish_and_clear();
     }
@@ -410,4 +444,110 @@ where
         summaries,
         resumed,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A trial that only says which job it was.
+    #[derive(Serialize, Deserialize)]
+    struct Job {
+        setting: usize,
+        trial: usize,
+        records: Vec<IterationRecord>,
+    }
+
+    impl StoredTrial for Job {
+        fn trial(&self) -> usize {
+            self.trial
+        }
+        fn records(&self) -> &[IterationRecord] {
+            &self.records
+        }
+    }
+
+    fn config() -> ExperimentConfig {
+        ExperimentConfig::from_toml(
+            "name = \"t\"\ntrials = 2\niterations = 1\nsamples = 10\n[task]\nname = \"reaching\"\n\
+             [[settings]]\nalgorithm = \"reps\"\n\
+             [[settings]]\nalgorithm = \"more\"\n\
+             [[settings]]\nalgorithm = \"empowered\"\nbeta = 1.0\n\
+             [[settings]]\nalgorithm = \"empowered\"\nbeta = 0.0\ntarget_outcome_std = [0.05, 0.05]\n",
+        )
+        .unwrap()
+    }
+
+    fn drive_on(threads: usize, out: &Path, options: &RunOptions) -> (Vec<Vec<Job>>, Vec<usize>) {
+        let config = config();
+        let started = Mutex::new(Vec::new());
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let (trials, _, _) = pool
+            .install(|| {
+                drive(&config, out, options, |s, t, _| {
+                    started.lock().unwrap().push(s);
+                    Ok(Job {
+                        setting: s,
+                        trial: t,
+                        records: Vec::new(),
+                    })
+                })
+            })
+            .unwrap();
+        (trials, started.into_inner().unwrap())
+    }
+
+    #[test]
+    fn expensive_settings_start_first_and_results_keep_their_places() {
+        let dir = tempfile::tempdir().unwrap();
+        let options = RunOptions::default();
+        // One worker takes the queue in its order: the target setting's trials, then the
+        // fixed-β one's, MORE's and REPS's.
+        let (trials, started) = drive_on(1, &dir.path().join("one"), &options);
+        assert_eq!(started, [3, 3, 2, 2, 1, 1, 0, 0]);
+        for threads in [1, 2, 3] {
+            let (trials_n, started_n) =
+                drive_on(threads, &dir.path().join(format!("{threads}")), &options);
+            assert_eq!(started_n.len(), 8);
+            for (s, row) in trials_n.iter().enumerate() {
+                let ids: Vec<(usize, usize)> = row.iter().map(|j| (j.setting, j.trial)).collect();
+                assert_eq!(ids, [(s, 0), (s, 1)], "{threads} threads");
+            }
+        }
+        assert_eq!(trials.len(), 4);
+    }
+
+    #[test]
+    fn an_error_stops_the_queue_and_is_returned() {
+        let dir = tempfile::tempdir().unwrap();
+        let config = config();
+        let ran = AtomicUsize::new(0);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let e = pool
+            .install(|| {
+                drive(&config, dir.path(), &RunOptions::default(), |s, t, _| {
+                    ran.fetch_add(1, Ordering::Relaxed);
+                    if s == 2 {
+                        return Err(ExperimentError::Config("setting 2 failed".into()));
+                    }
+                    Ok(Job {
+                        setting: s,
+                        trial: t,
+                        records: Vec::new(),
+                    })
+                })
+            })
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("setting 2 failed"), "{e}");
+        // The two target trials ran and were stored, then the first of setting 2 failed.
+        assert_eq!(ran.load(Ordering::Relaxed), 3);
+        assert!(dir.path().join("trials").exists());
+    }
 }
