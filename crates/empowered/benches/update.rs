@@ -1,7 +1,9 @@
 //! One REPS and one Empowered Skills update at the reference size:
 //! N = 50 samples, 30 parameters, k = 20 RBF features, 2-D outcomes, a 64×64 grid; and
 //! the same with 3-D outcomes on the default 64³ grid; and the 2-D update under a diversity
-//! target (σ = 0.5 per outcome dimension, above the REPS weights' spread).
+//! target (σ = 0.5 per outcome dimension, above the REPS weights' spread); and a batch
+//! recorded from the table-tennis reproduction whose dual needs the refined re-solve
+//! (`benches/data/table_tennis_update_11.json`), where that reproduction spends its time.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use empowered::outcome::{BoxRegion, OutcomeSpace};
@@ -10,6 +12,9 @@ use empowered::{
     empowered_update, reps_update, sample_population, Batch, EmpoweredConfig, Gaussian, RepsConfig,
 };
 use rand::RngExt;
+
+#[path = "data/recorded_batch.rs"]
+mod recorded_batch;
 
 /// (distribution, thetas, rewards, outcomes)
 type Fixture = (Gaussian, Vec<Vec<f64>>, Vec<f64>, Vec<Vec<f64>>);
@@ -104,5 +109,27 @@ fn bench(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench);
+/// A recorded table-tennis batch whose dual needs the refined re-solve
+/// ([`recorded_batch::Recorded`]).
+fn recorded(c: &mut Criterion) {
+    let r = recorded_batch::Recorded::load();
+    let (q, cfg, space, iteration) = (&r.dist, &r.config, &r.space, r.iteration);
+    let b = Batch::with_outcomes(&r.thetas, &r.rewards, &r.outcomes);
+    let up = empowered_update(q, &b, cfg, space, iteration).unwrap();
+    eprintln!(
+        "empowered recorded: {} solver iterations, refined {}, status {}, kl {:.6}",
+        up.report.solver_iterations,
+        up.report.quadrature_refined,
+        up.report.solver_status,
+        up.report.kl
+    );
+    let mut group = c.benchmark_group("empowered_recorded");
+    group.sample_size(20);
+    group.bench_function("empowered_update_table_tennis_refined", |bch| {
+        bch.iter(|| empowered_update(q, &b, cfg, space, iteration).unwrap())
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench, recorded);
 criterion_main!(benches);

@@ -239,3 +239,24 @@ const REPS_ROUNDING_BATCH: [f64; 50] = [
     -0.18999465819573175,
     -1.1322516393352897,
 ];
+
+#[path = "../../benches/data/recorded_batch.rs"]
+mod recorded_batch;
+
+/// The `update` bench's recorded table-tennis batch keeps measuring what it says: the
+/// coarse grid's solve fails, the refined re-solve converges within the KL bound, as in
+/// the reproduction it came from (189 solver iterations there).
+#[test]
+fn the_recorded_table_tennis_batch_needs_the_refined_re_solve() {
+    let r = recorded_batch::Recorded::load();
+    let b = Batch::with_outcomes(&r.thetas, &r.rewards, &r.outcomes);
+    let up = empowered_update(&r.dist, &b, &r.config, &r.space, r.iteration).unwrap();
+    assert!(up.report.quadrature_refined);
+    assert_eq!(up.report.solver_status, SolverStatus::Converged);
+    assert!(
+        up.report.kl <= r.config.epsilon * (1.0 + 1e-9),
+        "{}",
+        up.report.kl
+    );
+    assert_eq!(up.report.solver_iterations, 189);
+}
