@@ -154,6 +154,10 @@ def test_contextual_target_measures_within_repeated_contexts():
     assert within["reps_entropy"] < unweighted + 0.1
     assert linear["reps_entropy"] > unweighted + 1.0
     assert within["achieved_entropy"] >= within["target_entropy"] - 1e-6 or not within["reached"]
+    # The clouds are the policy's in every context (the bend moves only the mean), so the
+    # per-context gap the measure subtracts is small; distinct contexts measure none.
+    assert 0.0 <= within["per_context_gap"] < 0.5
+    assert "per_context_gap" not in linear
 
 
 def _with_stand_ins(es):

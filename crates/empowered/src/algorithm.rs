@@ -282,6 +282,12 @@ pub struct TargetReport {
     pub reached: bool,
     /// Fixed-β solves the search took, the β = 0 solve not counted.
     pub evaluations: usize,
+    /// Contextual targets over repeated contexts: the batch's per-context gap (nats) that
+    /// the measure subtracted from the pooled within-context entropy
+    /// ([`per_context_entropy_gap`](crate::contextual::target::per_context_entropy_gap),
+    /// floored at 0); `None` where no gap was measured.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub per_context_gap: Option<f64>,
 }
 
 impl UpdateReport {

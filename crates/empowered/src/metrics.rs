@@ -43,6 +43,40 @@ fn digamma_int(n: usize) -> f64 {
     -EULER_GAMMA + (1..n).map(|j| 1.0 / j as f64).sum::<f64>()
 }
 
+/// ψ(m/2) for m ≥ 1: ψ(n) = −γ + Σ_{j<n} 1/j and ψ(n + ½) = −γ − 2 ln 2 + Σ_{j≤n} 2/(2j − 1),
+/// the closed forms the Wishart moments below need (no special-function crate for two sums).
+fn digamma_half(m: usize) -> f64 {
+    if m % 2 == 0 {
+        digamma_int(m / 2)
+    } else {
+        -EULER_GAMMA - 2.0 * std::f64::consts::LN_2
+            + (1..=m / 2).map(|j| 2.0 / (2 * j - 1) as f64).sum::<f64>()
+    }
+}
+
+/// E\[ln det S\] − ln det Σ for the unbiased covariance S of Gaussian points in `d`
+/// dimensions with `dof` ≥ `d` degrees of freedom (n − 1 for n points around their mean):
+/// kS is Wishart(Σ, k), so the difference is Σ_{i=1}^{d} ψ((k − i + 1)/2) + d·ln(2/k),
+/// whatever Σ is. Negative: a sample covariance's log-determinant is too small on average
+/// (−0.93 for d = 2 and 4 degrees of freedom).
+///
+/// ```
+/// let b = empowered::metrics::log_det_bias(2, 4);
+/// assert!((b - (-0.927_0)).abs() < 1e-4);
+/// assert!(empowered::metrics::log_det_bias(2, 10_000).abs() < 1e-3);
+/// ```
+///
+/// # Panics
+///
+/// If `dof < d` or `d == 0` (the expectation is −∞ or empty); callers check.
+pub fn log_det_bias(d: usize, dof: usize) -> f64 {
+    assert!(
+        d > 0 && dof >= d,
+        "log_det_bias needs 0 < d ≤ dof, got d = {d}, dof = {dof}"
+    );
+    (1..=d).map(|i| digamma_half(dof - i + 1)).sum::<f64>() + d as f64 * (2.0 / dof as f64).ln()
+}
+
 /// ln of the volume of the unit d-ball, π^{d/2}/Γ(d/2 + 1).
 fn ln_unit_ball(d: usize) -> f64 {
     let half = d as f64 / 2.0;
@@ -320,6 +354,45 @@ mod tests {
         assert!((ln_gamma(1.0)).abs() < 1e-12);
         assert!((ln_gamma(5.0) - 24f64.ln()).abs() < 1e-12);
         assert!((ln_gamma(0.5) - std::f64::consts::PI.sqrt().ln()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn digamma_at_half_integers() {
+        assert!((digamma_half(1) - (-1.963_510_026_021_423_5)).abs() < 1e-12);
+        assert!((digamma_half(3) - 0.036_489_973_978_576_52).abs() < 1e-12);
+        assert!((digamma_half(4) - 0.422_784_335_098_467_1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_log_det_bias_is_the_sample_covariances() {
+        // Five points of a correlated 2-D Gaussian, 20,000 draws: the mean of
+        // ln det S − ln det Σ matches the Wishart formula within three standard errors.
+        use rand_distr::{Distribution, StandardNormal};
+        let mut rng = crate::rng::stream(5, &[2]);
+        let (n, draws) = (5, 20_000);
+        let (a, b, c) = (0.3, 0.2, 0.05); // Σ = L Lᵀ with L = [[a, 0], [b, c]]
+        let mut diffs = Vec::with_capacity(draws);
+        for _ in 0..draws {
+            let pts: Vec<Vec<f64>> = (0..n)
+                .map(|_| {
+                    let (u, v): (f64, f64) = (
+                        StandardNormal.sample(&mut rng),
+                        StandardNormal.sample(&mut rng),
+                    );
+                    vec![a * u, b * u + c * v]
+                })
+                .collect();
+            let h = gaussian_fit_entropy(&pts);
+            diffs.push(2.0 * h - 2.0 * (1.0 + LN_2PI) - 2.0 * (a * c).ln());
+        }
+        let mean = diffs.iter().sum::<f64>() / draws as f64;
+        let var = diffs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (draws - 1) as f64;
+        let se = (var / draws as f64).sqrt();
+        let b = log_det_bias(2, n - 1);
+        assert!(
+            (mean - b).abs() < 3.0 * se,
+            "mean {mean}, formula {b}, se {se}"
+        );
     }
 
     #[test]

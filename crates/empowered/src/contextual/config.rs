@@ -32,7 +32,8 @@ pub struct ContextualEmpoweredConfig {
     /// A diversity target in nats on E_c\[H(O | c)\] of the reweighted batch (measured as
     /// [`conditional_outcome_entropy`](super::target::conditional_outcome_entropy)); β becomes the constraint's multiplier.
     /// Excludes `target_outcome_std`. Roll each context out several times in a batch (the
-    /// measure then takes the spread within the repeated contexts): with one rollout per
+    /// measure then takes the pooled spread within the repeated contexts, less the batch's
+    /// [`per_context_entropy_gap`](super::target::per_context_entropy_gap)): with one rollout per
     /// context it is taken around a mean linear in c, and where the outcome mean bends
     /// with the context it reads the bend as spread, so the policy ends narrower than asked
     /// (0.3 and 1.2 cm for 5 and 6 cm targets in `docs/reproductions/contextual.md`).

@@ -26,7 +26,7 @@ use crate::error::{check_len, Error};
 use crate::outcome::{BoxRegion, Quadrature};
 use crate::reps::standardize;
 
-use super::target::{conditional_entropy_on, mean_regressors};
+use super::target::{conditional_entropy_on, mean_regressors, per_context_entropy_gap};
 use crate::algorithm::TargetReport;
 use crate::empowered::target::{search, target_weights, Evaluation};
 
@@ -319,8 +319,15 @@ fn update(
         }
         Some(h) => {
             let mean_model = mean_regressors(batch.contexts);
+            // Pooled, the spread within the contexts overstates their mean entropy when the
+            // clouds turn from context to context; the batch's own gap corrects it. The
+            // population gap is ≥ 0 (Jensen), so a negative estimate is noise, and it may not
+            // make the measure more lenient than the pooled one.
+            let gap = per_context_entropy_gap(&outcomes, batch.contexts, batch.failed)
+                .map(|g| g.max(0.0));
             let entropy = |w: &[f64]| {
                 conditional_entropy_on(&outcomes, &mean_model, &target_weights(w, batch.failed))
+                    - gap.unwrap_or(0.0)
             };
             let reps = {
                 let (sol, refined) = solve(0.0);
@@ -354,6 +361,7 @@ fn update(
                 reps_entropy,
                 reached,
                 evaluations,
+                per_context_gap: gap,
             };
             if !reached {
                 report.notes.push(format!(

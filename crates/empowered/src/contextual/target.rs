@@ -6,7 +6,9 @@
 //!
 //! - **when the batch repeats contexts** (several rollouts of one context), the mean of
 //!   each distinct context: the residual is the spread within the contexts, exact
-//!   whatever the shape of the outcome mean;
+//!   whatever the shape of the outcome mean. Pooled over the contexts it reads clouds
+//!   that turn from context to context as rounder, and so wider, than each is; the update
+//!   subtracts the batch's [`per_context_entropy_gap`], measured under uniform weights;
 //! - **otherwise** (one rollout per context), a mean linear in (1, c). Where the outcome
 //!   mean bends with the context, the bend adds to the measured spread: on contextual
 //!   reaching and table tennis it counted as 5 cm of spread, and the policies ended 3–5
@@ -24,6 +26,7 @@ use nalgebra::DMatrix;
 
 use super::reps::standardized_value_features;
 use crate::empowered::target::HALF_LN_2PI_E;
+use crate::metrics::log_det_bias;
 
 /// The entropy (nats) of the Gaussian conditional O | c fitted to `outcomes` and
 /// `contexts` with the normalised `weights`: around the mean of each distinct context
@@ -87,6 +90,97 @@ pub(crate) fn mean_regressors(contexts: &[Vec<f64>]) -> DMatrix<f64> {
     } else {
         standardized_value_features(&super::ContextFeatures::Linear, contexts).0
     }
+}
+
+/// How far the pooled spread within the contexts overstates the mean of the per-context
+/// entropies (nats): ½·ln det S̄ − (1/G)·Σ_g ½·ln det S_g, with S_g the unbiased covariance of
+/// context g's successful rollouts, S̄ = Σ_g k_g S_g / Σ_g k_g their pooled covariance (k_g =
+/// n_g − 1 degrees of freedom), and each ln det corrected by its Gaussian small-sample
+/// bias [`log_det_bias`](crate::metrics::log_det_bias). Uniform weights on the rollouts
+/// that did not fail (`failed` empty: none did); contexts are grouped by bit-equal values,
+/// and only those with at least d + 2 successful rollouts enter.
+///
+/// By Jensen's inequality on ln det the population gap is ≥ 0, and it is zero exactly when
+/// every context's outcome covariance is the same; it grows when the clouds turn or change
+/// shape from context to context, as the reaching task's middle joint does. The
+/// within-context measure of the update ([`conditional_outcome_entropy`] with repeated
+/// contexts) is pooled, so contextual Empowered Skills subtracts this gap of the batch it
+/// is told, which makes its measure an estimate of E_c\[H(O | c)\] itself.
+///
+/// `None` with fewer than two such contexts, or when a context's covariance is singular.
+///
+/// ```
+/// use empowered::contextual::target::per_context_entropy_gap;
+/// // Two contexts of 40 rollouts, one cloud stretched along x, the other along y: pooled,
+/// // the clouds make a round one, ½·ln(((1 + 0.01)/2)²/0.01) ≈ 1.6 nats wider.
+/// let mut outcomes = Vec::new();
+/// let mut contexts = Vec::new();
+/// for g in 0..2 {
+///     for i in 0..40 {
+///         let (u, v) = (((i * 7) % 40) as f64 / 40.0 - 0.49, ((i * 13) % 40) as f64 / 40.0 - 0.49);
+///         let (a, b) = (u * 12f64.sqrt(), 0.1 * v * 12f64.sqrt());
+///         outcomes.push(if g == 0 { vec![a, b] } else { vec![b, a] });
+///         contexts.push(vec![g as f64]);
+///     }
+/// }
+/// let gap = per_context_entropy_gap(&outcomes, &contexts, &[]).unwrap();
+/// assert!((gap - 1.62).abs() < 0.1, "{gap}");
+/// ```
+pub fn per_context_entropy_gap(
+    outcomes: &[Vec<f64>],
+    contexts: &[Vec<f64>],
+    failed: &[bool],
+) -> Option<f64> {
+    let d = outcomes.first().map_or(0, Vec::len);
+    if d == 0
+        || outcomes.len() != contexts.len()
+        || !(failed.is_empty() || failed.len() == outcomes.len())
+    {
+        return None;
+    }
+    let mut groups: HashMap<Vec<u64>, Vec<usize>> = HashMap::new();
+    let mut order = Vec::new();
+    for (i, c) in contexts.iter().enumerate() {
+        if failed.get(i).copied().unwrap_or(false) {
+            continue;
+        }
+        let key: Vec<u64> = c.iter().map(|v| v.to_bits()).collect();
+        let members = groups.entry(key.clone()).or_insert_with(|| {
+            order.push(key);
+            Vec::new()
+        });
+        members.push(i);
+    }
+    let half_log_det = |cov: &DMatrix<f64>| -> Option<f64> {
+        let eig = cov.symmetric_eigenvalues();
+        eig.iter()
+            .all(|v| *v > 0.0 && v.is_finite())
+            .then(|| 0.5 * eig.iter().map(|v| v.ln()).sum::<f64>())
+    };
+    let (mut pooled, mut dof, mut mean_h, mut used) = (DMatrix::zeros(d, d), 0, 0.0, 0);
+    for key in &order {
+        let members = &groups[key];
+        if members.len() < d + 2 {
+            continue;
+        }
+        let k = members.len() - 1;
+        let mean: Vec<f64> = (0..d)
+            .map(|j| members.iter().map(|&i| outcomes[i][j]).sum::<f64>() / members.len() as f64)
+            .collect();
+        let scatter = members.iter().fold(DMatrix::zeros(d, d), |acc, &i| {
+            let e = DMatrix::from_fn(d, 1, |j, _| outcomes[i][j] - mean[j]);
+            acc + &e * e.transpose()
+        });
+        mean_h += half_log_det(&(&scatter / k as f64))? - 0.5 * log_det_bias(d, k);
+        pooled += scatter;
+        dof += k;
+        used += 1;
+    }
+    if used < 2 {
+        return None;
+    }
+    let pooled_h = half_log_det(&(pooled / dof as f64))? - 0.5 * log_det_bias(d, dof);
+    Some(pooled_h - mean_h / used as f64)
 }
 
 /// [`conditional_outcome_entropy`] on the regressors `psi` (N × q, without the constant),
@@ -240,6 +334,79 @@ mod tests {
             mean += (2.0 * (h - HALF_LN_2PI_E)).exp() / draws as f64;
         }
         assert!((mean - 1.0).abs() < 0.02, "mean corrected variance {mean}");
+    }
+
+    /// Mean and standard error of the gap over `draws` batches of `g` contexts × 5
+    /// rollouts, context j's cloud N(0, R(θ_j)·diag(1, r²)·R(θ_j)ᵀ) with θ_j = j·`turn`/g.
+    fn gap_over_draws(g: usize, turn: f64, r: f64, draws: usize) -> (f64, f64) {
+        use rand_distr::{Distribution, StandardNormal};
+        let mut rng = crate::rng::stream(7, &[g as u64]);
+        let contexts: Vec<Vec<f64>> = (0..g * 5).map(|i| vec![(i / 5) as f64]).collect();
+        let gaps: Vec<f64> = (0..draws)
+            .map(|_| {
+                let outcomes: Vec<Vec<f64>> = (0..g * 5)
+                    .map(|i| {
+                        let th = (i / 5) as f64 * turn / g as f64;
+                        let (u, v): (f64, f64) = (
+                            StandardNormal.sample(&mut rng),
+                            StandardNormal.sample(&mut rng),
+                        );
+                        let v = r * v;
+                        vec![th.cos() * u - th.sin() * v, th.sin() * u + th.cos() * v]
+                    })
+                    .collect();
+                per_context_entropy_gap(&outcomes, &contexts, &[]).unwrap()
+            })
+            .collect();
+        let mean = gaps.iter().sum::<f64>() / draws as f64;
+        let var = gaps.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (draws - 1) as f64;
+        (mean, (var / draws as f64).sqrt())
+    }
+
+    #[test]
+    fn the_gap_is_unbiased_for_clouds_that_turn_and_zero_for_equal_ones() {
+        // Ten contexts of five rollouts, clouds of axes 1 and 0.2 turned through half a
+        // circle: pooled they are round with variance (1 + 0.04)/2, so the gap is
+        // ln 0.52 − ½ ln 0.04 = 0.9555 nats. Without the ln det corrections the estimate
+        // would sit 0.43 nats too high (the ψ terms of 4 against 40 degrees of freedom).
+        //
+        // The pooled correction is the Wishart one, exact for equal clouds; for these it
+        // leaves the delta method's second-order term, −¼·(tr A² + (tr A)² − d − d²)/K with
+        // A = S̄⁻¹Σ_g (eigenvalues 1/0.52 and 0.04/0.52) and K = 40: −0.0107 nats.
+        let truth = 0.52f64.ln() - 0.5 * 0.04f64.ln();
+        let (a1, a2): (f64, f64) = (1.0 / 0.52, 0.04 / 0.52);
+        let second_order = -0.25 * (a1 * a1 + a2 * a2 + (a1 + a2).powi(2) - 6.0) / 40.0;
+        let (mean, se) = gap_over_draws(10, std::f64::consts::PI, 0.2, 4000);
+        assert!(
+            (mean - truth - second_order).abs() < 3.0 * se,
+            "gap {mean} ± {se}, truth {truth}, second-order term {second_order}"
+        );
+        let (mean, se) = gap_over_draws(10, 0.0, 0.2, 4000);
+        assert!(mean.abs() < 3.0 * se, "equal clouds: gap {mean} ± {se}");
+    }
+
+    #[test]
+    fn the_gap_leaves_out_failed_rollouts_and_small_contexts() {
+        let contexts: Vec<Vec<f64>> = (0..15).map(|i| vec![(i / 5) as f64]).collect();
+        let outcomes: Vec<Vec<f64>> = (0..15)
+            .map(|i| {
+                vec![
+                    (i as f64 * 0.618).fract(),
+                    (i as f64 * 0.7548).fract() * (1 + i / 5) as f64,
+                ]
+            })
+            .collect();
+        // Context 2 keeps three successful rollouts, fewer than d + 2 = 4: it leaves.
+        let mut failed = vec![false; 15];
+        failed[10] = true;
+        failed[11] = true;
+        let gap = per_context_entropy_gap(&outcomes, &contexts, &failed).unwrap();
+        let two = per_context_entropy_gap(&outcomes[..10], &contexts[..10], &[]).unwrap();
+        assert!((gap - two).abs() < 1e-12, "{gap} {two}");
+        // One context left: no gap. Distinct contexts: none either.
+        assert!(per_context_entropy_gap(&outcomes[..5], &contexts[..5], &[]).is_none());
+        let apart: Vec<Vec<f64>> = (0..15).map(|i| vec![i as f64]).collect();
+        assert!(per_context_entropy_gap(&outcomes, &apart, &[]).is_none());
     }
 
     #[test]

@@ -504,6 +504,7 @@ pub(super) fn solve_for_target(
             reps_entropy,
             reached,
             evaluations,
+            per_context_gap: None,
         },
     ))
 }

@@ -445,6 +445,62 @@ mod contextual {
     }
 
     #[test]
+    fn clouds_that_turn_with_the_context_hold_the_mean_of_their_entropies() {
+        // o = R(π/2·c)·θ: each context turns the policy's cloud, and a reward that pins θ₁
+        // a hundred times harder than θ₀ stretches it, so pooled over the contexts the
+        // clouds read rounder, and wider, than each is. A rotation keeps the volume, so
+        // every context's outcome entropy is the policy's own: that is what must end at
+        // h*, with the pooled spread above it (around the pooled measure alone the policy
+        // ended at −5.3 nats against h* = −1.77; with the gap −1.98).
+        let std = 0.1;
+        let cfg = config(std);
+        let h = entropy_of_std(&[std, std]).unwrap();
+        let mut es = ContextualEmpoweredSkills::new(policy(0.09), region(), cfg.clone()).unwrap();
+        let turn = |thetas: &[Vec<f64>], cs: &[Vec<f64>]| -> Vec<Vec<f64>> {
+            thetas
+                .iter()
+                .zip(cs)
+                .map(|(t, c)| {
+                    let (s, co) = (std::f64::consts::FRAC_PI_2 * c[0]).sin_cos();
+                    vec![co * t[0] - s * t[1], s * t[0] + co * t[1]]
+                })
+                .collect()
+        };
+        let mut pooled = f64::NAN;
+        for t in 0..30 {
+            let cs: Vec<Vec<f64>> = contexts(t)[..10]
+                .iter()
+                .flat_map(|c| std::iter::repeat_n(c.clone(), 5))
+                .collect();
+            let thetas = es.ask(&cs).unwrap();
+            let outcomes = turn(&thetas, &cs);
+            let r: Vec<f64> = thetas
+                .iter()
+                .zip(&cs)
+                .map(|(t, c)| -((t[0] - c[0]).powi(2) + 100.0 * (t[1] + c[0]).powi(2)))
+                .collect();
+            let report = es
+                .tell(&ContextualBatch::with_outcomes(&cs, &thetas, &r, &outcomes))
+                .unwrap();
+            assert!(
+                report.kl <= cfg.epsilon * (1.0 + 1e-9),
+                "update {t}: KL {}",
+                report.kl
+            );
+            pooled = conditional_outcome_entropy(&outcomes, &cs, &vec![1.0 / 50.0; 50]);
+        }
+        let own = es.policy().entropy();
+        assert!(
+            (own - h).abs() < 0.5,
+            "per-context entropy {own:.3}, target {h:.3}"
+        );
+        assert!(
+            pooled > own + 0.3,
+            "pooled {pooled:.3}, per-context {own:.3}"
+        );
+    }
+
+    #[test]
     fn a_contextual_target_below_creps_gives_creps() {
         let q = policy(0.09);
         let cs = contexts(0);

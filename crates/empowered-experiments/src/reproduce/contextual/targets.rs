@@ -105,7 +105,7 @@ pub fn table(r: &ContextualResults, dim: usize, (scale, unit): (f64, &str)) -> S
     }
     let n = r.config.trials;
     let mut s = format!(
-        "Diversity target: a spread σ* per outcome dimension within a context (h* = {dim}·ln(σ*·√(2πe)) nats), β found in every update as the multiplier of E_c[H(O | c)] ≥ h* on the training batch (`docs/diversity-target.md` §6). Per-context outcome entropy: of the final policy on the held-out contexts, mean ± std over trials; achieved spread: the σ of an isotropic Gaussian with that entropy; β needed: per trial the median β of its last {LAST_UPDATES} updates, median and range over trials; met: trials within {TARGET_TOLERANCE} nats of h*; at target: the share of all updates whose reweighted batch met h*.\n\n| setting | h* [nats] | per-context outcome entropy | achieved spread [{unit}] | β needed | met | at target | mean reward |\n|---|---|---|---|---|---|---|---|\n"
+        "Diversity target: a spread σ* per outcome dimension within a context (h* = {dim}·ln(σ*·√(2πe)) nats), β found in every update as the multiplier of E_c[H(O | c)] ≥ h* on the training batch (`docs/diversity-target.md` §6). Per-context outcome entropy: of the final policy on the held-out contexts, mean ± std over trials; achieved spread: the σ of an isotropic Gaussian with that entropy; β needed: per trial the median β of its last {LAST_UPDATES} updates, median and range over trials; met: trials within {TARGET_TOLERANCE} nats of h*; at target: the share of all updates whose reweighted batch met h*; per-context gap: what the measure subtracted from the pooled within-context entropy (§6), mean ± std over the updates that measured one, and their share.\n\n| setting | h* [nats] | per-context outcome entropy | achieved spread [{unit}] | β needed | met | at target | per-context gap [nats] | mean reward |\n|---|---|---|---|---|---|---|---|---|\n"
     );
     for row in &rows {
         let h = Stat::of(&row.final_h);
@@ -113,8 +113,24 @@ pub fn table(r: &ContextualResults, dim: usize, (scale, unit): (f64, &str)) -> S
         let lo = finite.iter().copied().fold(f64::INFINITY, f64::min);
         let hi = finite.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let sum = &r.summaries[row.index];
+        let reports: Vec<&empowered::TargetReport> = r.trials[row.index]
+            .iter()
+            .flat_map(|t| t.records.iter().filter_map(|x| x.target.as_ref()))
+            .collect();
+        let gaps: Vec<f64> = reports.iter().filter_map(|t| t.per_context_gap).collect();
+        let gap = if gaps.is_empty() {
+            "none measured".to_string()
+        } else {
+            let g = Stat::of(&gaps);
+            format!(
+                "{:.2} ± {:.2} ({:.0} %)",
+                g.mean,
+                g.std,
+                100.0 * gaps.len() as f64 / reports.len() as f64
+            )
+        };
         s += &format!(
-            "| {} | {:.2} | {:.2} ± {:.2} | {} | {} ({}–{}) | {}/{n} | {:.0} % | {} ± {} |\n",
+            "| {} | {:.2} | {:.2} ± {:.2} | {} | {} ({}–{}) | {}/{n} | {:.0} % | {gap} | {} ± {} |\n",
             sum.label,
             row.target,
             h.mean,
