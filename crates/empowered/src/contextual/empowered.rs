@@ -334,6 +334,7 @@ fn update(
                 Evaluation {
                     beta_s: 0.0,
                     entropy: entropy(&sol.weights),
+                    converged: sol.status == SolverStatus::Converged,
                     solution: (sol, refined),
                 }
             };
@@ -351,6 +352,7 @@ fn update(
                     Ok(Evaluation {
                         beta_s,
                         entropy: e,
+                        converged: sol.status == SolverStatus::Converged,
                         solution: (sol, refined),
                     })
                 })?;
@@ -366,7 +368,7 @@ fn update(
             if !reached {
                 report.notes.push(format!(
                     "the diversity target {:.3} nats was not reached within the KL bound: the \
-                     widest step reaches {:.3} nats (β = {}); later updates go on widening",
+                     widest solved step reaches {:.3} nats (β = {}); later updates go on widening",
                     t.target_entropy,
                     t.achieved_entropy,
                     crate::error::short(t.beta)

@@ -432,7 +432,7 @@ pub(crate) fn update(
             if !t.reached {
                 report.notes.push(format!(
                     "the diversity target {:.3} nats was not reached within the KL bound: the \
-                     widest step reaches {:.3} nats (β = {}); later updates go on widening",
+                     widest solved step reaches {:.3} nats (β = {}); later updates go on widening",
                     t.target_entropy,
                     t.achieved_entropy,
                     crate::error::short(t.beta)

@@ -13,6 +13,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::algorithm::SolverStatus;
 pub use crate::algorithm::TargetReport;
 use crate::dual::{DualSolution, SolverOptions};
 use crate::error::Error;
@@ -291,11 +292,49 @@ pub fn target_weights<'w>(weights: &'w [f64], failed: &[bool]) -> std::borrow::C
 pub(crate) struct Evaluation<S> {
     pub beta_s: f64,
     pub entropy: f64,
+    /// Whether the solve converged ([`SolverStatus::Converged`](crate::SolverStatus)).
+    pub converged: bool,
     pub solution: S,
 }
 
 /// A point of the bracket: x = ln β', f = H − h*, and its evaluation.
 type Bracketed<S> = (f64, f64, Evaluation<S>);
+
+/// The evaluations with the largest H among the converged and among the others.
+struct Widest<S> {
+    solved: Option<Evaluation<S>>,
+    unsolved: Option<Evaluation<S>>,
+}
+
+impl<S> Default for Widest<S> {
+    fn default() -> Self {
+        Widest {
+            solved: None,
+            unsolved: None,
+        }
+    }
+}
+
+impl<S> Widest<S> {
+    fn offer(&mut self, e: Evaluation<S>) {
+        let slot = if e.converged {
+            &mut self.solved
+        } else {
+            &mut self.unsolved
+        };
+        // Ties keep the earlier, smaller β'.
+        if slot.as_ref().is_none_or(|b| e.entropy > b.entropy) {
+            *slot = Some(e);
+        }
+    }
+
+    /// The widest solved step, or the widest unsolved one when none converged.
+    fn take(self) -> Evaluation<S> {
+        self.solved
+            .or(self.unsolved)
+            .expect("offered at least once")
+    }
+}
 
 /// The safeguarded root search for β' ≥ 0 with H(β') = h*, on the fixed-β solve `eval`.
 ///
@@ -309,8 +348,11 @@ type Bracketed<S> = (f64, f64, Evaluation<S>);
 /// - an evaluation within tol of h*: that one;
 /// - a bracket that narrowed to 1e-3 in ln β' or used up the evaluations: its upper end,
 ///   the smallest β' seen that meets the target;
-/// - h* above every evaluation up to the largest β': the evaluation with the largest H
-///   (the widest step the KL bound allows), "not reached".
+/// - h* above every evaluation up to the largest β': among the converged evaluations,
+///   β = 0's included, the one with the largest H (the widest *solved* step the KL bound
+///   allows), "not reached"; the widest unconverged one only when none converged. An
+///   unconverged solve's weights do not solve its dual, so its H says nothing sure about
+///   what the KL step can reach, and the widest steps are the hardest solves.
 pub(crate) fn search<S>(
     target: f64,
     warm_beta_s: f64,
@@ -349,17 +391,20 @@ pub(crate) fn search<S>(
         return Ok((first, evaluations, true));
     }
     // The bracket: (x, f) below the target and above it.
-    let (mut below, mut above): (Option<Bracketed<S>>, Option<Bracketed<S>>);
+    let (mut below, mut above): (Option<(f64, f64)>, Option<Bracketed<S>>);
     let f0 = first.entropy - target;
     if f0 < 0.0 {
-        below = Some((start, f0, first));
+        // The widest solved and the widest unsolved step below the target so far.
+        let mut widest = Widest::default();
+        widest.offer(reps);
+        below = Some((start, f0));
+        widest.offer(first);
         above = None;
         let mut x = start;
         while above.is_none() {
             if x >= hi_x || evaluations >= search.max_evaluations {
-                // Out of reach within this KL step: the widest evaluation.
-                let (_, _, best) = below.take().expect("set above");
-                return Ok((best, evaluations, false));
+                // Out of reach within this KL step.
+                return Ok((widest.take(), evaluations, false));
             }
             x = (x + step).min(hi_x);
             let e = run(x, &mut evaluations)?;
@@ -369,8 +414,11 @@ pub(crate) fn search<S>(
             }
             if f >= 0.0 {
                 above = Some((x, f, e));
-            } else if f > below.as_ref().map_or(f64::NEG_INFINITY, |b| b.1) {
-                below = Some((x, f, e));
+            } else {
+                if f > below.map_or(f64::NEG_INFINITY, |b| b.1) {
+                    below = Some((x, f));
+                }
+                widest.offer(e);
             }
         }
     } else {
@@ -390,13 +438,13 @@ pub(crate) fn search<S>(
                 return Ok((e, evaluations, true));
             }
             if f < 0.0 {
-                below = Some((x, f, e));
+                below = Some((x, f));
             } else {
                 above = Some((x, f, e));
             }
         }
     }
-    let (mut xl, mut fl, _) = below.expect("bracketed");
+    let (mut xl, mut fl) = below.expect("bracketed");
     let (mut xh, mut fh, mut best) = above.expect("bracketed");
     // Illinois: halve the retained end's f when the same end is kept twice in a row.
     let mut kept: i8 = 0;
@@ -460,6 +508,7 @@ pub(super) fn solve_for_target(
         Evaluation {
             beta_s: 0.0,
             entropy: entropy(&sol.weights),
+            converged: sol.status == SolverStatus::Converged,
             solution: (sol, refined),
         }
     };
@@ -484,6 +533,7 @@ pub(super) fn solve_for_target(
             Ok(Evaluation {
                 beta_s,
                 entropy: e,
+                converged: sol.status == SolverStatus::Converged,
                 solution: (sol, refined),
             })
         },
@@ -492,6 +542,7 @@ pub(super) fn solve_for_target(
         beta_s,
         entropy: achieved,
         solution: (mut sol, refined),
+        ..
     } = chosen;
     sol.iterations = reps.iterations + extra_iterations;
     Ok((
@@ -518,6 +569,7 @@ mod tests {
             Ok(Evaluation {
                 beta_s: b,
                 entropy: h(b),
+                converged: true,
                 solution: (),
             })
         }
@@ -527,6 +579,7 @@ mod tests {
         Evaluation {
             beta_s: 0.0,
             entropy: h,
+            converged: true,
             solution: (),
         }
     }
@@ -562,6 +615,45 @@ mod tests {
         let (e, _, ok) =
             search(2.0, 1.0, &s, at_zero(-5.0), toy(|b| 1.0 - 1.0 / (1.0 + b))).unwrap();
         assert!(!ok);
+        assert_eq!(e.beta_s, s.max_beta_standardised);
+    }
+
+    #[test]
+    fn out_of_reach_takes_the_widest_solved_step() {
+        // H rises with β' to 1 below a target of 2, but the solves above β' = 1 do not
+        // converge: the widest converged one is taken, not the widest.
+        let s = TargetSearch::default();
+        let solves = |limit: f64| {
+            move |b: f64| -> Result<Evaluation<()>, Error> {
+                Ok(Evaluation {
+                    beta_s: b,
+                    entropy: 1.0 - 1.0 / (1.0 + b),
+                    converged: b <= limit,
+                    solution: (),
+                })
+            }
+        };
+        let (e, _, ok) = search(2.0, 1e-3, &s, at_zero(-5.0), solves(1.0)).unwrap();
+        assert!(!ok && e.beta_s <= 1.0, "{}", e.beta_s);
+        let widest_converged = (0..20)
+            .map(|k| 1e-3 * 4f64.powi(k))
+            .filter(|b| *b <= 1.0)
+            .fold(0.0, f64::max);
+        assert!(
+            (e.beta_s / widest_converged - 1.0).abs() < 1e-12,
+            "{}",
+            e.beta_s
+        );
+        // No β' > 0 converged: β = 0's solve, which did.
+        let (e, _, ok) = search(2.0, 1e-3, &s, at_zero(-5.0), solves(0.0)).unwrap();
+        assert!(!ok && e.beta_s == 0.0 && e.converged);
+        // Nothing converged: the widest of all, as before.
+        let unsolved_reps = Evaluation {
+            converged: false,
+            ..at_zero(-5.0)
+        };
+        let (e, _, ok) = search(2.0, 1e-3, &s, unsolved_reps, solves(-1.0)).unwrap();
+        assert!(!ok && !e.converged);
         assert_eq!(e.beta_s, s.max_beta_standardised);
     }
 
