@@ -391,31 +391,27 @@ mod contextual {
         }
     }
 
-    #[test]
-    fn repeated_contexts_hold_the_target_within_them_where_the_mean_bends() {
-        // The outcome bends with the context, o = (θ₀ + 3c², θ₁); a policy linear in c
-        // cannot follow the bend, so around a mean linear in c the bend reads as
-        // spread. Four rollouts of each of 10 contexts measure the spread within them.
-        let std = 0.1;
+    /// `updates` updates under the target `std` with `per` rollouts of each of 10 contexts,
+    /// outcomes `outcome(θ, c)` and rewards `reward(θ, c)`, the KL bound asserted in each:
+    /// the algorithm, and the last batch's contexts and outcomes.
+    fn run_repeated(
+        std: f64,
+        (updates, per): (usize, usize),
+        outcome: impl Fn(&[f64], &[f64]) -> Vec<f64>,
+        reward: impl Fn(&[f64], &[f64]) -> f64,
+    ) -> (ContextualEmpoweredSkills, Vec<Vec<f64>>, Vec<Vec<f64>>) {
         let cfg = config(std);
-        let h = entropy_of_std(&[std, std]).unwrap();
         let mut es = ContextualEmpoweredSkills::new(policy(0.09), region(), cfg.clone()).unwrap();
-        let bend = |thetas: &[Vec<f64>], cs: &[Vec<f64>]| -> Vec<Vec<f64>> {
-            thetas
-                .iter()
-                .zip(cs)
-                .map(|(t, c)| vec![t[0] + 3.0 * c[0] * c[0], t[1]])
-                .collect()
-        };
-        let (mut within, mut single) = (f64::NAN, f64::NAN);
-        for t in 0..25 {
+        let mut last = (Vec::new(), Vec::new());
+        for t in 0..updates {
             let cs: Vec<Vec<f64>> = contexts(t)[..10]
                 .iter()
-                .flat_map(|c| std::iter::repeat_n(c.clone(), 4))
+                .flat_map(|c| std::iter::repeat_n(c.clone(), per))
                 .collect();
             let thetas = es.ask(&cs).unwrap();
-            let outcomes = bend(&thetas, &cs);
-            let r = rewards(&thetas, &cs);
+            let outcomes: Vec<Vec<f64>> =
+                thetas.iter().zip(&cs).map(|(t, c)| outcome(t, c)).collect();
+            let r: Vec<f64> = thetas.iter().zip(&cs).map(|(t, c)| reward(t, c)).collect();
             let report = es
                 .tell(&ContextualBatch::with_outcomes(&cs, &thetas, &r, &outcomes))
                 .unwrap();
@@ -424,16 +420,33 @@ mod contextual {
                 "update {t}: KL {}",
                 report.kl
             );
-            let w = vec![1.0 / cs.len() as f64; cs.len()];
-            within = conditional_outcome_entropy(&outcomes, &cs, &w);
-            // The same batch told as distinct contexts (shifted by a rounding error).
-            let apart: Vec<Vec<f64>> = cs
-                .iter()
-                .enumerate()
-                .map(|(i, c)| vec![c[0] + 1e-12 * i as f64])
-                .collect();
-            single = conditional_outcome_entropy(&outcomes, &apart, &w);
+            last = (cs, outcomes);
         }
+        (es, last.0, last.1)
+    }
+
+    #[test]
+    fn repeated_contexts_hold_the_target_within_them_where_the_mean_bends() {
+        // The outcome bends with the context, o = (θ₀ + 3c², θ₁); a policy linear in c
+        // cannot follow the bend, so around a mean linear in c the bend reads as
+        // spread. Four rollouts of each of 10 contexts measure the spread within them.
+        let std = 0.1;
+        let h = entropy_of_std(&[std, std]).unwrap();
+        let (_, cs, outcomes) = run_repeated(
+            std,
+            (25, 4),
+            |t, c| vec![t[0] + 3.0 * c[0] * c[0], t[1]],
+            |t, c| -((t[0] - c[0]).powi(2) + (t[1] + c[0]).powi(2)),
+        );
+        let w = vec![1.0 / cs.len() as f64; cs.len()];
+        let within = conditional_outcome_entropy(&outcomes, &cs, &w);
+        // The same batch told as distinct contexts (shifted by a rounding error).
+        let apart: Vec<Vec<f64>> = cs
+            .iter()
+            .enumerate()
+            .map(|(i, c)| vec![c[0] + 1e-12 * i as f64])
+            .collect();
+        let single = conditional_outcome_entropy(&outcomes, &apart, &w);
         assert!(
             (within - h).abs() < 0.5,
             "within the contexts {within:.3}, target {h:.3}"
@@ -453,42 +466,17 @@ mod contextual {
         // h*, with the pooled spread above it (around the pooled measure alone the policy
         // ended at −5.3 nats against h* = −1.77; with the gap −1.98).
         let std = 0.1;
-        let cfg = config(std);
         let h = entropy_of_std(&[std, std]).unwrap();
-        let mut es = ContextualEmpoweredSkills::new(policy(0.09), region(), cfg.clone()).unwrap();
-        let turn = |thetas: &[Vec<f64>], cs: &[Vec<f64>]| -> Vec<Vec<f64>> {
-            thetas
-                .iter()
-                .zip(cs)
-                .map(|(t, c)| {
-                    let (s, co) = (std::f64::consts::FRAC_PI_2 * c[0]).sin_cos();
-                    vec![co * t[0] - s * t[1], s * t[0] + co * t[1]]
-                })
-                .collect()
-        };
-        let mut pooled = f64::NAN;
-        for t in 0..30 {
-            let cs: Vec<Vec<f64>> = contexts(t)[..10]
-                .iter()
-                .flat_map(|c| std::iter::repeat_n(c.clone(), 5))
-                .collect();
-            let thetas = es.ask(&cs).unwrap();
-            let outcomes = turn(&thetas, &cs);
-            let r: Vec<f64> = thetas
-                .iter()
-                .zip(&cs)
-                .map(|(t, c)| -((t[0] - c[0]).powi(2) + 100.0 * (t[1] + c[0]).powi(2)))
-                .collect();
-            let report = es
-                .tell(&ContextualBatch::with_outcomes(&cs, &thetas, &r, &outcomes))
-                .unwrap();
-            assert!(
-                report.kl <= cfg.epsilon * (1.0 + 1e-9),
-                "update {t}: KL {}",
-                report.kl
-            );
-            pooled = conditional_outcome_entropy(&outcomes, &cs, &vec![1.0 / 50.0; 50]);
-        }
+        let (es, cs, outcomes) = run_repeated(
+            std,
+            (30, 5),
+            |t, c| {
+                let (s, co) = (std::f64::consts::FRAC_PI_2 * c[0]).sin_cos();
+                vec![co * t[0] - s * t[1], s * t[0] + co * t[1]]
+            },
+            |t, c| -((t[0] - c[0]).powi(2) + 100.0 * (t[1] + c[0]).powi(2)),
+        );
+        let pooled = conditional_outcome_entropy(&outcomes, &cs, &vec![1.0 / 50.0; 50]);
         let own = es.policy().entropy();
         assert!(
             (own - h).abs() < 0.5,
