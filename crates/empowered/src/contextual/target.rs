@@ -96,7 +96,7 @@ pub(crate) fn mean_regressors(contexts: &[Vec<f64>]) -> DMatrix<f64> {
 /// entropies (nats): ½·ln det S̄ − (1/G)·Σ_g ½·ln det S_g, with S_g the unbiased covariance of
 /// context g's successful rollouts, S̄ = Σ_g k_g S_g / Σ_g k_g their pooled covariance (k_g =
 /// n_g − 1 degrees of freedom), and each ln det corrected by its Gaussian small-sample
-/// bias [`log_det_bias`](crate::metrics::log_det_bias). Uniform weights on the rollouts
+/// bias [`log_det_bias`]. Uniform weights on the rollouts
 /// that did not fail (`failed` empty: none did); contexts are grouped by bit-equal values,
 /// and only those with at least d + 2 successful rollouts enter.
 ///
