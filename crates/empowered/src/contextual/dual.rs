@@ -12,6 +12,8 @@
 //! the outcome integral averages over. Without the outcome term (or with β' = 0) it is the
 //! contextual REPS dual.
 
+use std::collections::HashMap;
+
 use nalgebra::{DMatrix, DVector};
 
 use crate::algorithm::SolverStatus;
@@ -74,11 +76,22 @@ pub struct ContextualEval {
     pub feature_residual: DVector<f64>,
 }
 
-/// The conditional outcome densities p̂_j at one ν (M×J) and Σ_j lse_j, kept from a
-/// trial for the full evaluation at the same point.
+/// The conditional outcome densities p̂_j at one ν and Σ_j lse_j, kept from a trial for
+/// the full evaluation at the same point. Contexts that repeat share a density: `p` holds
+/// one column per distinct context (M×D) and `col[j]` is context j's column.
 pub(crate) struct OutcomeSoftmax {
     p: DMatrix<f64>,
+    col: Vec<usize>,
     value: f64,
+}
+
+impl OutcomeSoftmax {
+    /// p̂_j, the density of context j over the M nodes.
+    fn of(&self, j: usize) -> &[f64] {
+        let m = self.p.nrows();
+        let c = self.col[j];
+        &self.p.as_slice()[c * m..(c + 1) * m]
+    }
 }
 
 /// The outcome term at ν: (1/J) Σ_j lse_j, (1/J) Σ_j κ_j ∘ ḡ_j and optionally its Hessian.
@@ -156,30 +169,30 @@ impl ContextualDual<'_> {
         c
     }
 
-    /// p̂_j = softmax(ln w − G(ν∘κ_j)) for every context j (M×J) and Σ_j ln Σ_m exp(·).
+    /// p̂_j = softmax(ln w − G(ν∘κ_j)) for every context j and Σ_j ln Σ_m exp(·).
+    ///
+    /// A batch that rolls each context out several times repeats columns of κ, and a
+    /// repeated column repeats p̂_j: each is computed once, and every sum over j below
+    /// runs in the order of j over the shared columns, so the results are the same to the
+    /// bit as with one column per context.
     fn outcome_softmax(&self, nu: &[f64]) -> Option<OutcomeSoftmax> {
         let o = self.outcome?;
-        let (k, j_count) = (o.kappa.nrows(), o.kappa.ncols());
-        let m = o.nodes.nrows();
-        // Per context j the multipliers are ν ∘ κ_j; logits ln w − G (ν ∘ κ_j), all j at
-        // once as one M×k·k×J product.
-        let mut scaled = o.kappa.clone();
-        for j in 0..j_count {
-            for l in 0..k {
-                scaled[(l, j)] *= nu[l];
+        let j_count = o.kappa.ncols();
+        let (distinct, col) = match first_equal_columns(o.kappa) {
+            None => ((0..j_count).collect(), (0..j_count).collect()),
+            Some(first) => {
+                let distinct: Vec<usize> = (0..j_count).filter(|&j| first[j] == j).collect();
+                let mut at = vec![0; j_count];
+                for (c, &j) in distinct.iter().enumerate() {
+                    at[j] = c;
+                }
+                let col: Vec<usize> = first.iter().map(|&f| at[f]).collect();
+                (distinct, col)
             }
-        }
-        let mut p = DMatrix::zeros(m, j_count);
-        p.gemm(-1.0, o.nodes, &scaled, 0.0);
-        // Softmax of each column in place, in the vectorised kernel of the plain dual.
-        let mut value = 0.0;
-        for col in p.as_mut_slice().chunks_exact_mut(m.max(1)) {
-            for (x, lw) in col.iter_mut().zip(o.log_w) {
-                *x += lw;
-            }
-            value += softmax_in_place(col);
-        }
-        Some(OutcomeSoftmax { p, value })
+        };
+        let (p, lse) = softmax_columns(o, nu, &distinct);
+        let value = col.iter().map(|&c| lse[c]).sum();
+        Some(OutcomeSoftmax { p, col, value })
     }
 
     /// The outcome term; `moments` asks for E_{p̂_j}\[G\] (the gradient), `hessian` for
@@ -194,10 +207,11 @@ impl ContextualDual<'_> {
     ) -> Option<OutcomeEval> {
         let o = self.outcome?;
         let (k, j_count) = (o.kappa.nrows(), o.kappa.ncols());
-        let OutcomeSoftmax { p, value } = match softmax {
+        let sm = match softmax {
             Some(s) => s,
             None => self.outcome_softmax(nu)?,
         };
+        let value = sm.value;
         let inv_j = 1.0 / j_count as f64;
         if !moments {
             return Some(OutcomeEval {
@@ -207,15 +221,15 @@ impl ContextualDual<'_> {
             });
         }
         let gt = o.nodes.transpose(); // k×M, node features contiguous
-        let mut e = DMatrix::zeros(k, j_count); // ḡ_j
-        e.gemm(1.0, &gt, &p, 0.0);
+        let mut e = DMatrix::zeros(k, sm.p.ncols()); // ḡ of each distinct context
+        e.gemm(1.0, &gt, &sm.p, 0.0);
         let mut expected = DVector::zeros(k);
-        for j in 0..j_count {
+        for (j, &c) in sm.col.iter().enumerate() {
             for l in 0..k {
-                expected[l] += o.kappa[(l, j)] * e[(l, j)] * inv_j;
+                expected[l] += o.kappa[(l, j)] * e[(l, c)] * inv_j;
             }
         }
-        let hessian = hessian.then(|| subset_hessian(o, &gt, &p, &e, inv_j));
+        let hessian = hessian.then(|| subset_hessian(o, &gt, &sm, &e, inv_j));
         Some(OutcomeEval {
             value: value * inv_j,
             expected,
@@ -404,6 +418,47 @@ impl ContextualDual<'_> {
     }
 }
 
+/// For each column of κ the first column bit-equal to it; `None` when all are distinct.
+fn first_equal_columns(kappa: &DMatrix<f64>) -> Option<Vec<usize>> {
+    let k = kappa.nrows();
+    let mut seen: HashMap<Vec<u64>, usize> = HashMap::new();
+    let first: Vec<usize> = kappa
+        .as_slice()
+        .chunks_exact(k.max(1))
+        .take(kappa.ncols())
+        .enumerate()
+        .map(|(j, col)| {
+            *seen
+                .entry(col.iter().map(|v| v.to_bits()).collect())
+                .or_insert(j)
+        })
+        .collect();
+    (seen.len() < first.len()).then_some(first)
+}
+
+/// p̂ (M × |cols|) and lse for the contexts `cols`: logits ln w − G (ν ∘ κ_j), all at once
+/// as one M×k·k×|cols| product, then the softmax of each column in place, in the
+/// vectorised kernel of the plain dual.
+fn softmax_columns(o: OutcomeTerm<'_>, nu: &[f64], cols: &[usize]) -> (DMatrix<f64>, Vec<f64>) {
+    let k = o.kappa.nrows();
+    let m = o.nodes.nrows();
+    let scaled = DMatrix::from_fn(k, cols.len(), |l, c| o.kappa[(l, cols[c])] * nu[l]);
+    let mut p = DMatrix::zeros(m, cols.len());
+    p.gemm(-1.0, o.nodes, &scaled, 0.0);
+    let lse = p
+        .as_mut_slice()
+        .chunks_exact_mut(m.max(1))
+        .take(cols.len())
+        .map(|col| {
+            for (x, lw) in col.iter_mut().zip(o.log_w) {
+                *x += lw;
+            }
+            softmax_in_place(col)
+        })
+        .collect();
+    (p, lse)
+}
+
 /// The outcome part of the Hessian, H = (1/J) Σ_j diag(κ_j) C_j diag(κ_j), with C_j the
 /// covariance of G about ḡ_j (the full grid's mean) under p̂_j restricted to the Hessian
 /// nodes S and renormalised there.
@@ -416,11 +471,12 @@ impl ContextualDual<'_> {
 fn subset_hessian(
     o: OutcomeTerm<'_>,
     gt: &DMatrix<f64>,
-    p: &DMatrix<f64>,
+    sm: &OutcomeSoftmax,
     e: &DMatrix<f64>,
     inv_j: f64,
 ) -> DMatrix<f64> {
-    let (k, j_count) = (o.kappa.nrows(), o.kappa.ncols());
+    let k = o.kappa.nrows();
+    let distinct = sm.p.ncols();
     let m = o.nodes.nrows();
     let all: Vec<usize>;
     let top: Option<Vec<usize>>;
@@ -429,8 +485,8 @@ fn subset_hessian(
             // p̂ averaged over the contexts: where it has narrowed onto fewer nodes than
             // the subset has, those nodes give the Hessian almost exactly.
             let mut mean = vec![0.0; m];
-            for pj in p.as_slice().chunks_exact(m.max(1)) {
-                for (a, v) in mean.iter_mut().zip(pj) {
+            for j in 0..sm.col.len() {
+                for (a, v) in mean.iter_mut().zip(sm.of(j)) {
                     *a += v;
                 }
             }
@@ -459,12 +515,12 @@ fn subset_hessian(
         dst[pairs..].copy_from_slice(g);
     }
     // p̂_j on S, renormalised; a context without mass on S adds nothing.
-    let mut ps = DMatrix::zeros(s_len, j_count);
-    let mut has_mass = vec![false; j_count];
+    let mut ps = DMatrix::zeros(s_len, distinct);
+    let mut has_mass = vec![false; distinct];
     for ((dst, pj), has) in ps
         .as_mut_slice()
         .chunks_exact_mut(s_len.max(1))
-        .zip(p.as_slice().chunks_exact(m.max(1)))
+        .zip(sm.p.as_slice().chunks_exact(m.max(1)))
         .zip(has_mass.iter_mut())
     {
         let mass: f64 = subset.iter().map(|&i| pj[i]).sum();
@@ -477,19 +533,19 @@ fn subset_hessian(
             *d = pj[i] * inv;
         }
     }
-    let mut moments = DMatrix::zeros(pairs + k, j_count);
+    let mut moments = DMatrix::zeros(pairs + k, distinct);
     moments.gemm(1.0, &qt, &ps, 0.0);
     let mut h = DMatrix::zeros(k, k);
-    for j in 0..j_count {
-        if !has_mass[j] {
+    for (j, &col) in sm.col.iter().enumerate() {
+        if !has_mass[col] {
             continue;
         }
         let mut c = 0;
         for l in 0..k {
-            let (el, ml) = (e[(l, j)], moments[(pairs + l, j)]);
+            let (el, ml) = (e[(l, col)], moments[(pairs + l, col)]);
             for l2 in l..k {
-                let (el2, ml2) = (e[(l2, j)], moments[(pairs + l2, j)]);
-                let cov = moments[(c, j)] - el * ml2 - ml * el2 + el * el2;
+                let (el2, ml2) = (e[(l2, col)], moments[(pairs + l2, col)]);
+                let cov = moments[(c, col)] - el * ml2 - ml * el2 + el * el2;
                 let v = inv_j * o.kappa[(l, j)] * o.kappa[(l2, j)] * cov;
                 h[(l, l2)] += v;
                 c += 1;

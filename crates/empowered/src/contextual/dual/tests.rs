@@ -44,6 +44,11 @@ fn dual_of(p: &Problem) -> ContextualDual<'_> {
     }
 }
 
+/// p̂ with one column per context (M×J), however many contexts share one.
+fn expanded(sm: &OutcomeSoftmax) -> DMatrix<f64> {
+    DMatrix::from_fn(sm.p.nrows(), sm.col.len(), |i, j| sm.of(j)[i])
+}
+
 #[test]
 fn contextual_dual_gradient_matches_finite_differences() {
     let p = problem();
@@ -120,18 +125,21 @@ fn subset_hessian_and_reused_densities_match_the_direct_forms() {
     let o = dual.outcome.unwrap();
     let nu = &x[3..];
     let sm = dual.outcome_softmax(nu).unwrap();
+    // Contexts 0 and 3 of the problem share κ, and so one density.
+    assert_eq!((sm.p.ncols(), sm.col.len()), (3, 4));
+    let pf = expanded(&sm);
     let gt = o.nodes.transpose();
-    let e = &gt * &sm.p;
+    let e = &gt * &pf;
     let (k, jn) = (o.kappa.nrows(), o.kappa.ncols());
     let mut want = DMatrix::zeros(k, k);
     for j in 0..jn {
-        let mass: f64 = subset.iter().map(|&i| sm.p[(i, j)]).sum();
+        let mass: f64 = subset.iter().map(|&i| pf[(i, j)]).sum();
         for &i in &subset {
             let d = DVector::from_fn(k, |l, _| (o.nodes[(i, l)] - e[(l, j)]) * o.kappa[(l, j)]);
-            want += &d * d.transpose() * (sm.p[(i, j)] / mass / jn as f64);
+            want += &d * d.transpose() * (pf[(i, j)] / mass / jn as f64);
         }
     }
-    let got = subset_hessian(o, &gt, &sm.p, &e, 1.0 / jn as f64);
+    let got = subset_hessian(o, &gt, &sm, &(&gt * &sm.p), 1.0 / jn as f64);
     assert!(
         (&got - &want).amax() < 1e-13 * want.amax(),
         "{got} vs {want}"
@@ -152,7 +160,8 @@ fn a_narrow_density_takes_the_hessian_from_the_nodes_that_carry_it() {
     let o = full.outcome.unwrap();
     let sm = full.outcome_softmax(&x[3..]).unwrap();
     let m = o.nodes.nrows();
-    let mean: Vec<f64> = (0..m).map(|i| sm.p.row(i).sum()).collect();
+    let pf = expanded(&sm);
+    let mean: Vec<f64> = (0..m).map(|i| pf.row(i).sum()).collect();
     let top = top_mass_nodes(&mean, subset.len()).expect("p̂ narrowed onto 3 nodes");
     assert!(top.iter().any(|i| !subset.contains(i)), "{top:?}");
     let (a, b) = (
@@ -166,14 +175,14 @@ fn a_narrow_density_takes_the_hessian_from_the_nodes_that_carry_it() {
     assert!(ob(&b).amax() > 1e-6);
     // The fixed subset alone would have missed the curvature.
     let gt = o.nodes.transpose();
-    let e = &gt * &sm.p;
+    let e = &gt * &pf;
     let jn = o.kappa.ncols();
     let mut only_lattice = DMatrix::zeros(3, 3);
     for j in 0..jn {
-        let mass: f64 = subset.iter().map(|&i| sm.p[(i, j)]).sum();
+        let mass: f64 = subset.iter().map(|&i| pf[(i, j)]).sum();
         for &i in &subset {
             let d = DVector::from_fn(3, |l, _| (o.nodes[(i, l)] - e[(l, j)]) * o.kappa[(l, j)]);
-            only_lattice += &d * d.transpose() * (sm.p[(i, j)] / mass / jn as f64);
+            only_lattice += &d * d.transpose() * (pf[(i, j)] / mass / jn as f64);
         }
     }
     // (measured: off by 47 times the Hessian's largest entry, against 7·10⁻⁵ of it)
@@ -282,4 +291,70 @@ fn contextual_reps_solution_keeps_the_context_moments_and_the_bound() {
     x.extend(&sol.v);
     let ev = dual.eval(&x, false);
     assert!(ev.grad.iter().skip(1).all(|g| g.abs() < 1e-5));
+}
+
+#[test]
+fn repeated_contexts_give_the_same_evaluation_to_the_bit() {
+    // The reproduction's size: 1,024 nodes, 6 features, 10 contexts of 5 rollouts, each
+    // context's five columns apart in the batch. Densities, moments and Hessian computed
+    // once per distinct context equal those computed for each of the 50 columns, bit for
+    // bit.
+    let (m, k, distinct, per) = (1024, 6, 10, 5);
+    let n = distinct * per;
+    let nodes = DMatrix::from_fn(m, k, |i, l| ((i * (l + 3)) % 17) as f64 / 8.0 - 1.0);
+    let log_w = vec![-(m as f64).ln(); m];
+    let kappa = DMatrix::from_fn(k, n, |l, j| {
+        1.0 + 0.1 * (((j % distinct) * 7 + l * 3) % 11) as f64
+    });
+    let phi = DMatrix::from_fn(n, k, |i, l| ((i * 5 + l * 2) % 9) as f64 / 9.0 - 0.4);
+    let hessian_nodes: Vec<usize> = (0..m).step_by(4).collect();
+    let o = OutcomeTerm {
+        phi: &phi,
+        nodes: &nodes,
+        log_w: &log_w,
+        kappa: &kappa,
+        hessian_nodes: Some(&hessian_nodes),
+    };
+    let r: Vec<f64> = (0..n).map(|i| -(((i * 7) % 5) as f64) / 2.0).collect();
+    let psi = DMatrix::from_fn(n, 1, |i, _| ((i % distinct) as f64 - 4.5) / 3.0);
+    let dual = ContextualDual {
+        r: &r,
+        psi: &psi,
+        outcome: Some(o),
+        beta: 1.0,
+        epsilon: 0.5,
+    };
+    let nu: Vec<f64> = (0..k).map(|l| 0.3 * l as f64 - 0.7).collect();
+    assert!(first_equal_columns(&kappa).is_some());
+    let shared = dual.outcome_softmax(&nu).unwrap();
+    assert_eq!(shared.p.ncols(), distinct);
+    let (full, lse) = softmax_columns(o, &nu, &(0..n).collect::<Vec<_>>());
+    let bits = |s: &[f64]| s.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    for j in 0..n {
+        assert_eq!(
+            bits(shared.of(j)),
+            bits(&full.as_slice()[j * m..(j + 1) * m])
+        );
+    }
+    assert_eq!(shared.value.to_bits(), lse.iter().sum::<f64>().to_bits());
+    // The whole evaluation, from the shared densities and from one column per context.
+    let mut x = vec![0.2, 0.1];
+    x.extend(&nu);
+    let unshared = OutcomeSoftmax {
+        p: full,
+        col: (0..n).collect(),
+        value: lse.iter().sum(),
+    };
+    let (a, b) = (
+        dual.eval(&x, true),
+        dual.eval_reusing(&x, true, Some(unshared)),
+    );
+    assert_eq!(a.value.to_bits(), b.value.to_bits());
+    assert_eq!(bits(a.grad.as_slice()), bits(b.grad.as_slice()));
+    let (ha, hb) = (a.hessian.unwrap(), b.hessian.unwrap());
+    assert_eq!(bits(ha.as_slice()), bits(hb.as_slice()));
+    assert!(ha.amax() > 1e-3);
+    // Distinct contexts take one column each, as before.
+    let apart = DMatrix::from_fn(k, n, |l, j| kappa[(l, j)] + 1e-9 * j as f64);
+    assert!(first_equal_columns(&apart).is_none());
 }
