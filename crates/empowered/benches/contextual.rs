@@ -1,7 +1,9 @@
 //! One contextual REPS and one contextual Empowered Skills update at the experiment's size:
 //! N = 50 samples and contexts, 30 parameters, 2-D contexts (reaching) or 6-D (table
 //! tennis), k = 20 joint features, 2-D outcomes on a 32×32 grid per context; and the
-//! non-contextual Empowered Skills update on the same batch for the ratio.
+//! non-contextual Empowered Skills update on the same batch for the ratio; and the
+//! contextual update on a batch of 10 contexts rolled out 5 times each, as the diversity
+//! target rows of the reproduction roll them.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use empowered::contextual::{
@@ -48,6 +50,29 @@ fn bench(c: &mut Criterion) {
         c.bench_function(&format!("contextual_empowered_update_c{dc}"), |b| {
             b.iter(|| contextual_empowered_update(&q, &l0, &batch, &es_cfg, &region, 0).unwrap())
         });
+        // The diversity-target rows' batches: 10 contexts, each rolled out 5 times.
+        let repeated: Vec<Vec<f64>> = (0..50).map(|i| contexts[i % 10].clone()).collect();
+        let thetas_r = q.sample_batch(&repeated, 3, 0).unwrap();
+        let rewards_r: Vec<f64> = thetas_r
+            .iter()
+            .zip(&repeated)
+            .map(|(t, c)| {
+                -1e4 * ((t[0] - c[0]).powi(2) + t[1..].iter().map(|v| v * v).sum::<f64>())
+            })
+            .collect();
+        let outcomes_r: Vec<Vec<f64>> = thetas_r
+            .iter()
+            .map(|t| vec![(t[0] * 0.5).tanh(), (t[1] * 0.5).tanh()])
+            .collect();
+        let batch_r = ContextualBatch::with_outcomes(&repeated, &thetas_r, &rewards_r, &outcomes_r);
+        c.bench_function(
+            &format!("contextual_empowered_update_c{dc}_5_per_context"),
+            |b| {
+                b.iter(|| {
+                    contextual_empowered_update(&q, &l0, &batch_r, &es_cfg, &region, 0).unwrap()
+                })
+            },
+        );
         if dc == 2 {
             let g = q.conditional(&contexts[0]).unwrap();
             let cfg = EmpoweredConfig {
