@@ -81,6 +81,32 @@ fn tiny_reproduction_resumes_after_an_interrupt() {
     ] {
         assert!(table.contains(needle), "table lacks {needle:?}:\n{table}");
     }
+    // The overshoot's parts, per target trial (2 per task): final − reached is the fit's
+    // widening less the gap's error, to the table's rounding.
+    let parts: Vec<Vec<f64>> = table
+        .lines()
+        .skip_while(|l| !l.starts_with("Where the final entropy parts"))
+        // Rows of the parts' tables: a target setting, then a trial index.
+        .filter(|l| {
+            l.starts_with("| cES σ*")
+                && l.split('|')
+                    .nth(2)
+                    .is_some_and(|c| c.trim().parse::<usize>().is_ok())
+        })
+        .map(|l| {
+            l.split('|')
+                .skip(3)
+                .filter_map(|c| c.trim().parse::<f64>().ok())
+                .collect()
+        })
+        .collect();
+    assert_eq!(parts.len(), 4, "{table}");
+    for p in parts.iter().filter(|p| p.len() == 7) {
+        let (widening, error, overshoot) = (p[4], p[5], p[6]);
+        assert!((widening - error - overshoot).abs() <= 0.015, "{p:?}");
+        assert!((overshoot - (p[2] - p[0])).abs() <= 0.015, "{p:?}");
+    }
+    assert!(parts.iter().any(|p| p.len() == 7), "{parts:?}");
     // Per task: the dual's convergence, the entropy, the reward and the target claims,
     // each judged.
     let ids: Vec<&str> = report.claims.iter().map(|c| c.id.as_str()).collect();

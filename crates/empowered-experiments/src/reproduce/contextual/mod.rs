@@ -272,6 +272,7 @@ fn markdown(results: &[ContextualResults], claims: &[Claim]) -> String {
         }
         s += "\n";
         s += &targets::table(r, 2, (100.0, "cm"));
+        s += &targets::overshoot_table(r);
         let prefix = format!("contextual.{}.", r.config.task.name);
         s += "Claims:\n\n";
         for c in claims.iter().filter(|c| c.id.starts_with(&prefix)) {

@@ -23,6 +23,7 @@ use crate::reproduce::targets::{
 };
 use crate::spec::{AlgorithmSpec, ContextualEmpoweredSpec};
 use crate::ExperimentError;
+use empowered::contextual::target::per_context_entropy_gap;
 
 /// The per-context spread of contextual reaching's target row (m, per coordinate of the
 /// middle joint): the larger of the plain reproduction's two, which the Quality-Diversity
@@ -144,6 +145,81 @@ pub fn table(r: &ContextualResults, dim: usize, (scale, unit): (f64, &str)) -> S
             sig(sum.mean_reward.mean),
             sig(sum.mean_reward.std),
         );
+    }
+    s + "\n"
+}
+
+/// Where a target row's final per-context entropy parts from its target, per trial and
+/// measured apart (empty without target settings). The update holds, on its reweighted
+/// batch, h_reached = h_pooled,batch − g_batch; the claim reads the fitted policy on the
+/// held-out contexts, h_final = h_pooled,held-out − g_held-out. So
+/// h_final − h_reached = (h_pooled,held-out − h_pooled,batch) − (g_held-out − g_batch): the
+/// widening the policy fit adds to the batch's pooled within-context spread, less the
+/// error of the batch's gap. Batch figures are the means over the last [`LAST_UPDATES`]
+/// updates (an update that measured no gap subtracted 0); g_held-out is [`per_context_entropy_gap`] on the final evaluation's successful
+/// rollouts (20 per context, not floored), h_pooled,held-out = h_final + g_held-out.
+pub fn overshoot_table(r: &ContextualResults) -> String {
+    let rows = rows(r);
+    if rows.is_empty() {
+        return String::new();
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    let mut s = format!(
+        "Where the final entropy parts from the reached one, per trial: the last {LAST_UPDATES} updates' reached entropy and gap (means), the final policy's held-out per-context entropy and gap; fit widening = (held-out pooled) − (batch pooled) with pooled = entropy + gap; gap error = held-out gap − batch gap; final − reached = fit widening − gap error.\n\n| setting | trial | reached | batch gap | final | held-out gap | fit widening | gap error | final − reached |\n|---|---|---|---|---|---|---|---|---|\n"
+    );
+    for row in &rows {
+        let label = &r.summaries[row.index].label;
+        for t in &r.trials[row.index] {
+            let tail: Vec<&empowered::TargetReport> =
+                t.records.iter().filter_map(|x| x.target.as_ref()).collect();
+            let tail = &tail[tail.len().saturating_sub(LAST_UPDATES)..];
+            let reached = mean(&tail.iter().map(|x| x.achieved_entropy).collect::<Vec<_>>());
+            // An update that measured no gap subtracted none: it enters the mean as 0.
+            let gaps: Vec<f64> = tail.iter().filter_map(|x| x.per_context_gap).collect();
+            let batch_gap = mean(
+                &tail
+                    .iter()
+                    .map(|x| x.per_context_gap.unwrap_or(0.0))
+                    .collect::<Vec<_>>(),
+            );
+            let (outcomes, contexts): (Vec<Vec<f64>>, Vec<Vec<f64>>) = t
+                .evaluation
+                .outcomes
+                .iter()
+                .enumerate()
+                .flat_map(|(j, o)| o.iter().map(move |x| (x.clone(), vec![j as f64])))
+                .unzip();
+            let final_h = t.evaluation.outcome_entropy;
+            let cell = |v: f64| {
+                if v.is_finite() {
+                    format!("{v:.2}")
+                } else {
+                    "—".to_string()
+                }
+            };
+            let held = per_context_entropy_gap(&outcomes, &contexts, &[]);
+            let (held_gap, widening, error) = match held {
+                Some(g) if final_h.is_finite() => {
+                    (g, (final_h + g) - (reached + batch_gap), g - batch_gap)
+                }
+                _ => (f64::NAN, f64::NAN, f64::NAN),
+            };
+            s += &format!(
+                "| {label} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+                t.trial,
+                cell(reached),
+                if gaps.is_empty() {
+                    "—".to_string()
+                } else {
+                    cell(batch_gap)
+                },
+                cell(final_h),
+                cell(held_gap),
+                cell(widening),
+                cell(error),
+                cell(final_h - reached),
+            );
+        }
     }
     s + "\n"
 }
