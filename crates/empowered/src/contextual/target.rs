@@ -100,6 +100,13 @@ pub(crate) fn mean_regressors(contexts: &[Vec<f64>]) -> DMatrix<f64> {
 /// that did not fail (`failed` empty: none did); contexts are grouped by bit-equal values,
 /// and only those with at least d + 2 successful rollouts enter.
 ///
+/// A context's own term is, besides, the jackknife of its corrected ½·ln det S_g over its
+/// rollouts, n_g·h − (n_g − 1)·mean_i h_(−i): the Wishart correction is exact for Gaussian
+/// clouds, and the jackknife, unbiased then too, removes most of the rest of the bias
+/// where the clouds are not Gaussian. The reaching task's clouds are arcs: with five
+/// rollouts per context the correction alone overstated the gap by 0.39 nats on average,
+/// and the jackknife by −0.13 (`docs/diversity-target.md` §6).
+///
 /// By Jensen's inequality on ln det the population gap is ≥ 0, and it is zero exactly when
 /// every context's outcome covariance is the same; it grows when the clouds turn or change
 /// shape from context to context, as the reaching task's middle joint does. The
@@ -163,15 +170,28 @@ pub fn per_context_entropy_gap(
         if members.len() < d + 2 {
             continue;
         }
-        let k = members.len() - 1;
+        let n = members.len();
+        let k = n - 1;
         let mean: Vec<f64> = (0..d)
-            .map(|j| members.iter().map(|&i| outcomes[i][j]).sum::<f64>() / members.len() as f64)
+            .map(|j| members.iter().map(|&i| outcomes[i][j]).sum::<f64>() / n as f64)
             .collect();
-        let scatter = members.iter().fold(DMatrix::zeros(d, d), |acc, &i| {
-            let e = DMatrix::from_fn(d, 1, |j, _| outcomes[i][j] - mean[j]);
-            acc + &e * e.transpose()
-        });
-        mean_h += half_log_det(&(&scatter / k as f64))? - 0.5 * log_det_bias(d, k);
+        let deviations: Vec<DMatrix<f64>> = members
+            .iter()
+            .map(|&i| DMatrix::from_fn(d, 1, |j, _| outcomes[i][j] - mean[j]))
+            .collect();
+        let scatter = deviations
+            .iter()
+            .fold(DMatrix::zeros(d, d), |acc, e| acc + e * e.transpose());
+        let corrected = |s: &DMatrix<f64>, k: usize| -> Option<f64> {
+            Some(half_log_det(&(s / k as f64))? - 0.5 * log_det_bias(d, k))
+        };
+        // Leaving rollout i out removes n/(n − 1)·e_i e_iᵀ from the scatter about the mean.
+        let mut left_out = 0.0;
+        for e in &deviations {
+            let s = &scatter - e * e.transpose() * (n as f64 / k as f64);
+            left_out += corrected(&s, k - 1)?;
+        }
+        mean_h += n as f64 * corrected(&scatter, k)? - k as f64 * left_out / n as f64;
         pooled += scatter;
         dof += k;
         used += 1;
@@ -336,22 +356,28 @@ mod tests {
         assert!((mean - 1.0).abs() < 0.02, "mean corrected variance {mean}");
     }
 
-    /// Mean and standard error of the gap over `draws` batches of `g` contexts × 5
-    /// rollouts, context j's cloud N(0, R(θ_j)·diag(1, r²)·R(θ_j)ᵀ) with θ_j = j·`turn`/g.
-    fn gap_over_draws(g: usize, turn: f64, r: f64, draws: usize) -> (f64, f64) {
+    /// Mean and standard error of the gap over `draws` batches of `g` contexts × `n`
+    /// rollouts, context j's cloud R(θ_j)·(u, r·v + bend·(u² − 1)) with u, v standard
+    /// normal and θ_j = j·`turn`/g: Gaussian for `bend` = 0, an arc otherwise.
+    fn gap_over_draws(
+        (g, n): (usize, usize),
+        turn: f64,
+        (r, bend): (f64, f64),
+        draws: usize,
+    ) -> (f64, f64) {
         use rand_distr::{Distribution, StandardNormal};
-        let mut rng = crate::rng::stream(7, &[g as u64]);
-        let contexts: Vec<Vec<f64>> = (0..g * 5).map(|i| vec![(i / 5) as f64]).collect();
+        let mut rng = crate::rng::stream(7, &[g as u64, n as u64]);
+        let contexts: Vec<Vec<f64>> = (0..g * n).map(|i| vec![(i / n) as f64]).collect();
         let gaps: Vec<f64> = (0..draws)
             .map(|_| {
-                let outcomes: Vec<Vec<f64>> = (0..g * 5)
+                let outcomes: Vec<Vec<f64>> = (0..g * n)
                     .map(|i| {
-                        let th = (i / 5) as f64 * turn / g as f64;
+                        let th = (i / n) as f64 * turn / g as f64;
                         let (u, v): (f64, f64) = (
                             StandardNormal.sample(&mut rng),
                             StandardNormal.sample(&mut rng),
                         );
-                        let v = r * v;
+                        let v = r * v + bend * (u * u - 1.0);
                         vec![th.cos() * u - th.sin() * v, th.sin() * u + th.cos() * v]
                     })
                     .collect();
@@ -376,13 +402,29 @@ mod tests {
         let truth = 0.52f64.ln() - 0.5 * 0.04f64.ln();
         let (a1, a2): (f64, f64) = (1.0 / 0.52, 0.04 / 0.52);
         let second_order = -0.25 * (a1 * a1 + a2 * a2 + (a1 + a2).powi(2) - 6.0) / 40.0;
-        let (mean, se) = gap_over_draws(10, std::f64::consts::PI, 0.2, 4000);
+        let (mean, se) = gap_over_draws((10, 5), std::f64::consts::PI, (0.2, 0.0), 4000);
         assert!(
             (mean - truth - second_order).abs() < 3.0 * se,
             "gap {mean} ± {se}, truth {truth}, second-order term {second_order}"
         );
-        let (mean, se) = gap_over_draws(10, 0.0, 0.2, 4000);
+        let (mean, se) = gap_over_draws((10, 5), 0.0, (0.2, 0.0), 4000);
         assert!(mean.abs() < 3.0 * se, "equal clouds: gap {mean} ± {se}");
+    }
+
+    #[test]
+    fn the_gap_of_arcs_from_five_rollouts_a_context_holds_the_large_sample_one() {
+        // Arcs like the reaching task's middle-joint clouds, turned through half a circle.
+        // With five rollouts per context the Wishart correction alone, exact for Gaussian
+        // clouds, overstates this gap by 0.44 nats (measured in a NumPy check of the old
+        // estimator, 0.437 in this test); the jackknife of each context's term leaves 0.10.
+        let shape = (0.3, 0.8);
+        let (truth, truth_se) = gap_over_draws((10, 2000), std::f64::consts::PI, shape, 20);
+        let (mean, se) = gap_over_draws((10, 5), std::f64::consts::PI, shape, 4000);
+        assert!(truth_se < 0.01, "{truth} ± {truth_se}");
+        assert!(
+            (mean - truth).abs() < 0.15,
+            "five per context: {mean} ± {se}, large-sample {truth} ± {truth_se}"
+        );
     }
 
     #[test]
