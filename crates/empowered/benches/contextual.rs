@@ -15,6 +15,25 @@ use empowered::rng::stream;
 use empowered::{empowered_update, Batch, EmpoweredConfig, Gaussian, QuadratureConfig};
 use rand::RngExt;
 
+/// θ drawn from `q` in each of `contexts`, a reward that tracks the first context
+/// coordinate, and 2-D outcomes squashed into the box.
+fn rollouts(
+    q: &LinearGaussianPolicy,
+    contexts: &[Vec<f64>],
+) -> (Vec<Vec<f64>>, Vec<f64>, Vec<Vec<f64>>) {
+    let thetas = q.sample_batch(contexts, 3, 0).unwrap();
+    let rewards = thetas
+        .iter()
+        .zip(contexts)
+        .map(|(t, c)| -1e4 * ((t[0] - c[0]).powi(2) + t[1..].iter().map(|v| v * v).sum::<f64>()))
+        .collect();
+    let outcomes = thetas
+        .iter()
+        .map(|t| vec![(t[0] * 0.5).tanh(), (t[1] * 0.5).tanh()])
+        .collect();
+    (thetas, rewards, outcomes)
+}
+
 fn bench(c: &mut Criterion) {
     let region = BoxRegion::new(vec![-1.0; 2], vec![1.0; 2]).unwrap();
     for dc in [2usize, 6] {
@@ -25,18 +44,7 @@ fn bench(c: &mut Criterion) {
         let contexts: Vec<Vec<f64>> = (0..50)
             .map(|_| (0..dc).map(|_| rng.random::<f64>()).collect())
             .collect();
-        let thetas = q.sample_batch(&contexts, 3, 0).unwrap();
-        let rewards: Vec<f64> = thetas
-            .iter()
-            .zip(&contexts)
-            .map(|(t, c)| {
-                -1e4 * ((t[0] - c[0]).powi(2) + t[1..].iter().map(|v| v * v).sum::<f64>())
-            })
-            .collect();
-        let outcomes: Vec<Vec<f64>> = thetas
-            .iter()
-            .map(|t| vec![(t[0] * 0.5).tanh(), (t[1] * 0.5).tanh()])
-            .collect();
+        let (thetas, rewards, outcomes) = rollouts(&q, &contexts);
         let l0 = q.cov().clone().cholesky().unwrap().l();
         let batch = ContextualBatch::with_outcomes(&contexts, &thetas, &rewards, &outcomes);
         let reps_cfg = ContextualRepsConfig::default();
@@ -52,18 +60,7 @@ fn bench(c: &mut Criterion) {
         });
         // The diversity-target rows' batches: 10 contexts, each rolled out 5 times.
         let repeated: Vec<Vec<f64>> = (0..50).map(|i| contexts[i % 10].clone()).collect();
-        let thetas_r = q.sample_batch(&repeated, 3, 0).unwrap();
-        let rewards_r: Vec<f64> = thetas_r
-            .iter()
-            .zip(&repeated)
-            .map(|(t, c)| {
-                -1e4 * ((t[0] - c[0]).powi(2) + t[1..].iter().map(|v| v * v).sum::<f64>())
-            })
-            .collect();
-        let outcomes_r: Vec<Vec<f64>> = thetas_r
-            .iter()
-            .map(|t| vec![(t[0] * 0.5).tanh(), (t[1] * 0.5).tanh()])
-            .collect();
+        let (thetas_r, rewards_r, outcomes_r) = rollouts(&q, &repeated);
         let batch_r = ContextualBatch::with_outcomes(&repeated, &thetas_r, &rewards_r, &outcomes_r);
         c.bench_function(
             &format!("contextual_empowered_update_c{dc}_5_per_context"),
