@@ -471,13 +471,14 @@ mod contextual {
         //
         // With the gap it ends below h* still, by a nat on average: measured on seeds 0–11
         // (2026-12-22), −1.03 (−0.38 to −2.18) with the jackknifed gap, −0.92 (−0.33 to
-        // −2.69) with the Wishart correction alone. Both are unbiased for the Gaussian
-        // clouds of a fixed policy; the reading (not measured apart) is a lag: the gap is
-        // measured on the batch as drawn, and here every update stretches the clouds
-        // further (the last batch's pooled spread lies 4.0–6.3 nats above the policy's own
-        // entropy, the last updates' estimates at 3.3–3.8 nats, seed 2). Asserted over
-        // seeds 0–7: the mean shortfall below 1.5 nats, no seed beyond the 0.5-nat band on
-        // the wide side, and the clouds' turning in every seed.
+        // −2.69) with the Wishart correction alone. The gap is not what falls short: on
+        // the last three batches of seeds 0–7 it read the sampling policy's own gap (2,000
+        // rollouts per context) to +0.01 nats on average (−0.50 to +0.47). The policy fit
+        // does: where an update met h* on its reweighted batch (10 of the last four of
+        // seeds 0–4), the policy fitted to those weights came out 0.85 nats narrower on
+        // average (0.19 to 1.57). Asserted over seeds 0–7: the mean shortfall below 1.5
+        // nats, no seed beyond the 0.5-nat band on the wide side, and the clouds' turning
+        // in every seed.
         let std = 0.1;
         let h = entropy_of_std(&[std, std]).unwrap();
         let mut errors = Vec::new();
