@@ -228,3 +228,38 @@ def test_contextual_and_mixture_take_failed_flags():
     thetas = mix.ask()
     r = mix.tell(thetas, point_reward(thetas), thetas, failed=np.arange(len(thetas)) < 3)
     assert r.to_dict()["target"] is not None
+
+
+def test_a_batch_too_failed_to_measure_takes_the_beta_zero_step():
+    # Every rollout failed (plain, mixture) or each context kept one success
+    # (contextual): no spread can be measured, so the update takes the β = 0 step and
+    # says so, where the plain update used to raise a numerical error.
+    es = _narrow()
+    thetas, rewards, outcomes, _ = _with_stand_ins(es)
+    r = es.tell(thetas, rewards, outcomes, failed=np.ones(len(thetas), bool))
+    t = r.to_dict()["target"]
+    assert t["measured"] is False and t["beta"] == 0.0 and not t["reached"]
+    assert math.isfinite(t["achieved_entropy"]) and r.kl <= 0.5 * (1 + 1e-9)
+    assert any("could not be measured" in n for n in r.notes)
+    dist = em.Gaussian(np.zeros(2), 0.09 * np.eye(2))
+    mix = em.MixtureEmpoweredSkills(
+        dist, [-2, -2], [2, 2], target_outcome_std=[0.1, 0.1], seed=2, population_size=30,
+        quadrature={"grid_points_per_dim": 16},
+    )
+    thetas = mix.ask()
+    r = mix.tell(thetas, point_reward(thetas), thetas, failed=np.ones(len(thetas), bool))
+    assert r.to_dict()["target"]["measured"] is False
+    ces = em.ContextualEmpoweredSkills(
+        dist, 1, [-2, -2], [2, 2], target_outcome_std=[0.1, 0.1], seed=1,
+        quadrature={"grid_points_per_dim": 16},
+    )
+    c = (np.arange(33) % 11)[:, None] / 5.0 - 1.0
+    thetas = ces.ask(c)
+    rewards = -((thetas - np.hstack([c, -c])) ** 2).sum(axis=1)
+    one_each = np.arange(33) >= 11
+    r = ces.tell(thetas, c, rewards, thetas, failed=one_each).to_dict()["target"]
+    assert r["measured"] is False and r["beta"] == 0.0
+    # A report that measured its target leaves the key out.
+    thetas = ces.ask(c)
+    rewards = -((thetas - np.hstack([c, -c])) ** 2).sum(axis=1)
+    assert "measured" not in ces.tell(thetas, c, rewards, thetas).to_dict()["target"]

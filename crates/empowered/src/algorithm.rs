@@ -288,6 +288,21 @@ pub struct TargetReport {
     /// floored at 0); `None` where no gap was measured.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub per_context_gap: Option<f64>,
+    /// Whether the batch could measure the target at all: `false` where the rollouts that
+    /// did not fail leave fewer residual degrees of freedom around their fitted mean than
+    /// the outcomes have dimensions, so that their covariance is singular whatever the
+    /// weights (`docs/diversity-target.md` §1). Such an update takes the β = 0 step, and its
+    /// two entropies are the measure's floored readings, not measurements.
+    #[serde(default = "measured_by_default", skip_serializing_if = "is_measured")]
+    pub measured: bool,
+}
+
+fn measured_by_default() -> bool {
+    true
+}
+
+fn is_measured(measured: &bool) -> bool {
+    *measured
 }
 
 impl UpdateReport {

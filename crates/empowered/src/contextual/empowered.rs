@@ -26,9 +26,13 @@ use crate::error::{check_len, Error};
 use crate::outcome::{BoxRegion, Quadrature};
 use crate::reps::standardize;
 
-use super::target::{conditional_entropy_on, mean_regressors, per_context_entropy_gap};
+use super::target::{
+    conditional_entropy_on, mean_regressors, per_context_entropy_gap, residual_dof,
+};
 use crate::algorithm::TargetReport;
-use crate::empowered::target::{search, target_weights, Evaluation};
+use crate::empowered::target::{
+    not_reached_note, search, target_weights, unmeasurable, unmeasured_report, Evaluation,
+};
 
 /// The nodes of a coarser grid (every s-th value of each coordinate, the smallest common s
 /// leaving at most `max`) for a tensor grid of `shape`, the first `max` points of the
@@ -319,65 +323,69 @@ fn update(
         }
         Some(h) => {
             let mean_model = mean_regressors(batch.contexts);
-            // Pooled, the spread within the contexts overstates their mean entropy when the
-            // clouds turn from context to context; the batch's own gap corrects it. The
-            // population gap is ≥ 0 (Jensen), so a negative estimate is noise, and it may not
-            // make the measure more lenient than the pooled one.
-            let gap = per_context_entropy_gap(&outcomes, batch.contexts, batch.failed)
-                .map(|g| g.max(0.0));
-            let entropy = |w: &[f64]| {
-                conditional_entropy_on(&outcomes, &mean_model, &target_weights(w, batch.failed))
-                    - gap.unwrap_or(0.0)
-            };
-            let reps = {
+            let n_failed = batch.failed.iter().filter(|&&f| f).count();
+            let dof = residual_dof(&mean_model, batch.failed);
+            if let Some(note) = unmeasurable(dof, region.dim(), n_failed, n) {
                 let (sol, refined) = solve(0.0);
-                Evaluation {
-                    beta_s: 0.0,
-                    entropy: entropy(&sol.weights),
-                    converged: sol.status == SolverStatus::Converged,
-                    solution: (sol, refined),
-                }
-            };
-            let reps_entropy = reps.entropy;
-            let (chosen, evaluations, reached) =
-                search(h, beta_start / s, &config.target_search, reps, |beta_s| {
-                    let (sol, refined) = solve(beta_s);
-                    let e = entropy(&sol.weights);
-                    if !e.is_finite() {
-                        return Err(Error::Numerical(format!(
+                let w = target_weights(&sol.weights, batch.failed);
+                let reading = conditional_entropy_on(&outcomes, &mean_model, &w);
+                report.notes.push(note);
+                report.target = Some(unmeasured_report(h, reading, region.dim()));
+                (sol, refined, 0.0)
+            } else {
+                // Pooled, the spread within the contexts overstates their mean entropy when the
+                // clouds turn from context to context; the batch's own gap corrects it. The
+                // population gap is ≥ 0 (Jensen), so a negative estimate is noise, and it may not
+                // make the measure more lenient than the pooled one.
+                let gap = per_context_entropy_gap(&outcomes, batch.contexts, batch.failed)
+                    .map(|g| g.max(0.0));
+                let entropy = |w: &[f64]| {
+                    conditional_entropy_on(&outcomes, &mean_model, &target_weights(w, batch.failed))
+                        - gap.unwrap_or(0.0)
+                };
+                let reps = {
+                    let (sol, refined) = solve(0.0);
+                    Evaluation {
+                        beta_s: 0.0,
+                        entropy: entropy(&sol.weights),
+                        converged: sol.status == SolverStatus::Converged,
+                        solution: (sol, refined),
+                    }
+                };
+                let reps_entropy = reps.entropy;
+                let (chosen, evaluations, reached) =
+                    search(h, beta_start / s, &config.target_search, reps, |beta_s| {
+                        let (sol, refined) = solve(beta_s);
+                        let e = entropy(&sol.weights);
+                        if !e.is_finite() {
+                            return Err(Error::Numerical(format!(
                             "the reweighted conditional outcome entropy at β = {} is not finite",
                             crate::error::short(beta_s * s)
                         )));
-                    }
-                    Ok(Evaluation {
-                        beta_s,
-                        entropy: e,
-                        converged: sol.status == SolverStatus::Converged,
-                        solution: (sol, refined),
-                    })
-                })?;
-            let t = TargetReport {
-                beta: chosen.beta_s * s,
-                target_entropy: h,
-                achieved_entropy: chosen.entropy,
-                reps_entropy,
-                reached,
-                evaluations,
-                per_context_gap: gap,
-            };
-            if !reached {
-                report.notes.push(format!(
-                    "the diversity target {:.3} nats was not reached within the KL bound: the \
-                     widest solved step reaches {:.3} nats (β = {}); later updates go on widening",
-                    t.target_entropy,
-                    t.achieved_entropy,
-                    crate::error::short(t.beta)
-                ));
+                        }
+                        Ok(Evaluation {
+                            beta_s,
+                            entropy: e,
+                            converged: sol.status == SolverStatus::Converged,
+                            solution: (sol, refined),
+                        })
+                    })?;
+                let t = TargetReport {
+                    beta: chosen.beta_s * s,
+                    target_entropy: h,
+                    achieved_entropy: chosen.entropy,
+                    reps_entropy,
+                    reached,
+                    evaluations,
+                    per_context_gap: gap,
+                    measured: true,
+                };
+                report.notes.extend(not_reached_note(&t));
+                let beta = t.beta;
+                report.target = Some(t);
+                let (sol, refined) = chosen.solution;
+                (sol, refined, beta)
             }
-            let beta = t.beta;
-            report.target = Some(t);
-            let (sol, refined) = chosen.solution;
-            (sol, refined, beta)
         }
     };
     report.quadrature_refined = refined;

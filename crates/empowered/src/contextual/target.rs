@@ -92,6 +92,30 @@ pub(crate) fn mean_regressors(contexts: &[Vec<f64>]) -> DMatrix<f64> {
     }
 }
 
+/// The residual degrees of freedom the rollouts that did not fail leave around the outcome
+/// mean: their count less the rank of the mean's design (1, ψ) on them, where ψ are the
+/// [`mean_regressors`] of the whole batch. With repeated contexts that rank is the number
+/// of distinct contexts among them, so a context with one such rollout adds nothing; below
+/// the outcomes' dimension their residual covariance is singular whatever the weights.
+pub(crate) fn residual_dof(psi: &DMatrix<f64>, failed: &[bool]) -> usize {
+    let kept: Vec<usize> = (0..psi.nrows())
+        .filter(|&i| !failed.get(i).copied().unwrap_or(false))
+        .collect();
+    if kept.is_empty() {
+        return 0;
+    }
+    let x = DMatrix::from_fn(kept.len(), 1 + psi.ncols(), |r, j| {
+        if j == 0 {
+            1.0
+        } else {
+            psi[(kept[r], j - 1)]
+        }
+    });
+    let sv = x.singular_values();
+    let tol = sv.max() * 1e-9 * kept.len().max(psi.ncols() + 1) as f64;
+    kept.len() - sv.iter().filter(|&&v| v > tol).count()
+}
+
 /// How far the pooled spread within the contexts overstates the mean of the per-context
 /// entropies (nats): ½·ln det S̄ − (1/G)·Σ_g ½·ln det S_g, with S_g the unbiased covariance of
 /// context g's successful rollouts, S̄ = Σ_g k_g S_g / Σ_g k_g their pooled covariance (k_g =
@@ -260,6 +284,26 @@ pub(crate) fn conditional_entropy_on(
 mod tests {
     use super::*;
     use crate::metrics::weighted_gaussian_fit_entropy;
+
+    #[test]
+    fn residual_degrees_of_freedom_count_the_successes_beyond_each_mean() {
+        // Three contexts of four rollouts: repeated, the mean takes one per context.
+        let cs: Vec<Vec<f64>> = (0..12).map(|i| vec![(i / 4) as f64]).collect();
+        let psi = mean_regressors(&cs);
+        assert_eq!(residual_dof(&psi, &[]), 12 - 3);
+        // Context 0 keeps two successes, context 1 one, context 2 none: 3 − 2 = 1.
+        let failed: Vec<bool> = (0..12).map(|i| !matches!(i, 0 | 1 | 4)).collect();
+        assert_eq!(residual_dof(&psi, &failed), 1);
+        assert_eq!(residual_dof(&psi, &[true; 12]), 0);
+        // Distinct 2-D contexts: a mean linear in (1, c) takes three.
+        let distinct: Vec<Vec<f64>> = (0..12)
+            .map(|i| vec![(i as f64 * 0.618).fract(), (i as f64 * 0.382).fract()])
+            .collect();
+        let psi = mean_regressors(&distinct);
+        assert_eq!(residual_dof(&psi, &[]), 9);
+        let failed: Vec<bool> = (0..12).map(|i| i >= 4).collect();
+        assert_eq!(residual_dof(&psi, &failed), 1);
+    }
 
     #[test]
     fn a_constant_context_gives_the_plain_entropy() {

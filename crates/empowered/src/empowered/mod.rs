@@ -416,7 +416,7 @@ pub(crate) fn update(
             (sol, config.beta)
         }
         Some(h) => {
-            let (sol, refined, t) = target::solve_for_target(
+            let (sol, refined, t, note) = target::solve_for_target(
                 &setup,
                 batch.outcomes,
                 batch.failed,
@@ -429,15 +429,7 @@ pub(crate) fn update(
                 &opts,
             )?;
             report.quadrature_refined = refined;
-            if !t.reached {
-                report.notes.push(format!(
-                    "the diversity target {:.3} nats was not reached within the KL bound: the \
-                     widest solved step reaches {:.3} nats (β = {}); later updates go on widening",
-                    t.target_entropy,
-                    t.achieved_entropy,
-                    crate::error::short(t.beta)
-                ));
-            }
+            report.notes.extend(note);
             let beta = t.beta;
             report.target = Some(t);
             (sol, beta)

@@ -287,6 +287,65 @@ pub fn target_weights<'w>(weights: &'w [f64], failed: &[bool]) -> std::borrow::C
     std::borrow::Cow::Owned(w)
 }
 
+/// The lowest reading the targets' measures give: the entropy of a d-dimensional Gaussian
+/// whose covariance eigenvalues all sit at the 1e-300 floor (about −690 nats in 2-D). An
+/// update that cannot measure its target reports its readings floored here, so that a
+/// stored report never holds −∞.
+pub(crate) fn floored_reading(h: f64, d: usize) -> f64 {
+    h.max(d as f64 * (HALF_LN_2PI_E + 0.5 * 1e-300f64.ln()))
+}
+
+/// Why a batch cannot measure a diversity target, if it cannot. `dof` is what the rollouts
+/// that did not fail leave for the spread: their count less the rank of the fitted mean's
+/// design on them (1 for the plain algorithm's mean; continuous outcomes), or their count
+/// (finite outcomes); `needed` the least that measures one: the outcomes' dimension (a
+/// d-dimensional covariance with fewer residual degrees of freedom is singular whatever the
+/// weights, and its entropy reads as a collapse to the floor), or one rollout (finite).
+///
+/// Without a measure no β can be chosen by it: the floored reading says nothing about the
+/// spread, yet read as a target out of reach it widened the policy (and with every rollout
+/// failed the reading was −∞; `docs/diversity-target.md` §1). The update then takes the
+/// β = 0 step: the reward alone, within the KL bound.
+pub(crate) fn unmeasurable(dof: usize, needed: usize, failed: usize, n: usize) -> Option<String> {
+    (dof < needed).then(|| {
+        format!(
+            "the diversity target could not be measured: the {} of {n} rollouts that did not \
+             fail leave {dof} degree(s) of freedom for the spread where it needs {needed}; the \
+             update took the β = 0 step",
+            n - failed
+        )
+    })
+}
+
+/// The report of an update that could not measure its target `h`: β = 0, and both
+/// entropies the measure's `reading` at the β = 0 weights, floored ([`floored_reading`]).
+pub(crate) fn unmeasured_report(h: f64, reading: f64, dim: usize) -> TargetReport {
+    let reading = floored_reading(reading, dim);
+    TargetReport {
+        beta: 0.0,
+        target_entropy: h,
+        achieved_entropy: reading,
+        reps_entropy: reading,
+        reached: false,
+        evaluations: 0,
+        per_context_gap: None,
+        measured: false,
+    }
+}
+
+/// The note of an update whose target was measured but not reached, `None` otherwise.
+pub(crate) fn not_reached_note(t: &TargetReport) -> Option<String> {
+    (t.measured && !t.reached).then(|| {
+        format!(
+            "the diversity target {:.3} nats was not reached within the KL bound: the widest \
+             solved step reaches {:.3} nats (β = {}); later updates go on widening",
+            t.target_entropy,
+            t.achieved_entropy,
+            crate::error::short(t.beta)
+        )
+    })
+}
+
 /// One fixed-β solve of the search: β' (standardised), the entropy of its weights and
 /// whatever the caller needs to keep (the solution).
 pub(crate) struct Evaluation<S> {
@@ -480,9 +539,10 @@ pub(crate) fn search<S>(
 }
 
 /// The update's solve under the target `h` (nats): the chosen fixed-β solution, whether
-/// it came from a refined grid, and the report. `rs` is the standardised rewards and
-/// their scale s (β = β'·s); `beta_start` the warm start in reward units; `failed` the
-/// batch's failed rollouts, which the target's measure leaves out.
+/// it came from a refined grid, the report and its note (the target not reached, or not
+/// measurable: [`unmeasurable`]). `rs` is the standardised rewards and their scale s
+/// (β = β'·s); `beta_start` the warm start in reward units; `failed` the batch's failed
+/// rollouts, which the target's measure leaves out.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn solve_for_target(
     setup: &FeatureSetup,
@@ -495,7 +555,7 @@ pub(super) fn solve_for_target(
     config: &EmpoweredConfig,
     space: &OutcomeSpace,
     opts: &SolverOptions,
-) -> Result<(DualSolution, bool, TargetReport), Error> {
+) -> Result<(DualSolution, bool, TargetReport, Option<String>), Error> {
     let (r, s) = rs;
     // The outcomes the dual saw: clamped onto the region (continuous), as given (finite).
     let outcomes = match &setup.quadrature {
@@ -513,6 +573,17 @@ pub(super) fn solve_for_target(
         }
     };
     let reps_entropy = reps_eval.entropy;
+    let n = batch_outcomes.len();
+    let n_failed = failed.iter().filter(|&&f| f).count();
+    let (dof, needed) = match space {
+        OutcomeSpace::Finite { .. } => (n - n_failed, 1),
+        OutcomeSpace::Continuous(region) => ((n - n_failed).saturating_sub(1), region.dim()),
+    };
+    if let Some(note) = unmeasurable(dof, needed, n_failed, n) {
+        let (sol, refined) = reps_eval.solution;
+        let t = unmeasured_report(h, reps_entropy, needed);
+        return Ok((sol, refined, t, Some(note)));
+    }
     // Iterations of the fixed-β solves beyond REPS's, which every solve starts from.
     let mut extra_iterations = 0;
     let (chosen, evaluations, reached) = search(
@@ -545,19 +616,18 @@ pub(super) fn solve_for_target(
         ..
     } = chosen;
     sol.iterations = reps.iterations + extra_iterations;
-    Ok((
-        sol,
-        refined,
-        TargetReport {
-            beta: beta_s * s,
-            target_entropy: h,
-            achieved_entropy: achieved,
-            reps_entropy,
-            reached,
-            evaluations,
-            per_context_gap: None,
-        },
-    ))
+    let t = TargetReport {
+        beta: beta_s * s,
+        target_entropy: h,
+        achieved_entropy: achieved,
+        reps_entropy,
+        reached,
+        evaluations,
+        per_context_gap: None,
+        measured: true,
+    };
+    let note = not_reached_note(&t);
+    Ok((sol, refined, t, note))
 }
 
 #[cfg(test)]

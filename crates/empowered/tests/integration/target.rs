@@ -181,6 +181,48 @@ fn failed_rollouts_cannot_meet_a_target() {
 }
 
 #[test]
+fn a_batch_too_failed_to_measure_takes_the_reps_step_and_says_so() {
+    // 50 rollouts of a 3 cm policy, all but k failed. With k = 2 the two outcomes leave one
+    // degree of freedom for a 2-D spread: no covariance, no measure, and the update takes
+    // the β = 0 step, bit for bit the one of a target below REPS's spread (which the search
+    // meets at β = 0). With k = 3 the target is measured and searched for as usual.
+    let q = Gaussian::isotropic(vec![0.3, -0.2], 9e-4).unwrap();
+    let thetas = empowered::sample_population(&q, 50, 11, 0);
+    let rewards: Vec<f64> = thetas.iter().map(|t| reward(t)).collect();
+    let batch = Batch::with_outcomes(&thetas, &rewards, &thetas);
+    let cfg = targeted(0.1, 0);
+    let below = empowered_update(&q, &batch, &targeted(1e-4, 0), &square(), 0).unwrap();
+    assert_eq!(below.report.target.as_ref().unwrap().beta, 0.0);
+    for k in [0, 1, 2] {
+        let failed: Vec<bool> = (0..50).map(|i| i >= k).collect();
+        let up = empowered_update(&q, &batch.with_failures(&failed), &cfg, &square(), 0).unwrap();
+        let t = up.report.target.as_ref().unwrap();
+        assert!(!t.measured && !t.reached, "k = {k}: {t:?}");
+        assert_eq!((t.beta, t.evaluations), (0.0, 0));
+        assert!(t.achieved_entropy.is_finite() && t.achieved_entropy < -300.0);
+        assert_eq!(up.report.weights, below.report.weights, "k = {k}");
+        assert_eq!(up.distribution.mean(), below.distribution.mean());
+        assert!(up.report.kl <= cfg.epsilon * (1.0 + 1e-9));
+        let note = up.report.notes.join("\n");
+        assert!(
+            note.contains("could not be measured") && note.contains(&format!("{k} of 50")),
+            "{note}"
+        );
+        // The report says so in JSON; a measured one leaves the field out.
+        let json = serde_json::to_value(t).unwrap();
+        assert_eq!(json["measured"], serde_json::Value::Bool(false));
+    }
+    let failed: Vec<bool> = (0..50).map(|i| i >= 3).collect();
+    let up = empowered_update(&q, &batch.with_failures(&failed), &cfg, &square(), 0).unwrap();
+    let t = up.report.target.as_ref().unwrap();
+    assert!(t.measured && t.evaluations > 0, "{t:?}");
+    let json = serde_json::to_value(t).unwrap();
+    assert!(json.get("measured").is_none(), "{json}");
+    let back: empowered::TargetReport = serde_json::from_value(json).unwrap();
+    assert!(back.measured);
+}
+
+#[test]
 fn a_target_out_of_reach_takes_the_widest_step_and_says_so() {
     // From a 1 cm policy a 50 cm spread is many KL steps away.
     let q = Gaussian::isotropic(vec![0.0; 2], 1e-4).unwrap();
@@ -389,6 +431,68 @@ mod contextual {
                 "σ* = {std}: E_c H(O | c) of the last batch {last_h:.3}, target {h:.3}"
             );
         }
+    }
+
+    #[test]
+    fn a_contextual_batch_whose_contexts_keep_one_success_each_takes_the_reps_step() {
+        // 40 rollouts over 11 distinct contexts, all failed but the first rollout of each
+        // context: every context's mean takes its one success, no residual is left, and
+        // the update takes the β = 0 step of a target below cREPS's spread, bit for bit.
+        // One more success in one context leaves one degree of freedom, still short of 2.
+        let cs = contexts(0);
+        let mut first = std::collections::HashSet::new();
+        let only_one: Vec<bool> = cs.iter().map(|c| !first.insert(c[0].to_bits())).collect();
+        assert_eq!(only_one.iter().filter(|&&f| !f).count(), 11);
+        let second = cs
+            .iter()
+            .enumerate()
+            .position(|(i, c)| only_one[i] && c == &cs[0])
+            .unwrap();
+        let mut one_more = only_one.clone();
+        one_more[second] = false;
+        let thetas = ContextualEmpoweredSkills::new(policy(0.09), region(), config(0.1))
+            .unwrap()
+            .ask(&cs)
+            .unwrap();
+        let r = rewards(&thetas, &cs);
+        let batch = ContextualBatch::with_outcomes(&cs, &thetas, &r, &thetas);
+        let tell = |cfg: ContextualEmpoweredConfig, failed: Option<&[bool]>| {
+            let mut es = ContextualEmpoweredSkills::new(policy(0.09), region(), cfg).unwrap();
+            let b = match failed {
+                Some(f) => batch.with_failures(f),
+                None => batch,
+            };
+            let report = es.tell(&b).unwrap();
+            (report, es.ask(&cs).unwrap())
+        };
+        let (below, below_next) = tell(config(1e-4), None);
+        assert_eq!(below.target.as_ref().unwrap().beta, 0.0);
+        for failed in [&only_one, &one_more] {
+            let (report, next) = tell(config(0.1), Some(failed));
+            let t = report.target.as_ref().unwrap();
+            assert!(!t.measured && !t.reached && t.beta == 0.0, "{t:?}");
+            assert!(t.achieved_entropy.is_finite());
+            assert_eq!(report.weights, below.weights);
+            assert_eq!(next, below_next);
+            assert!(report.kl <= config(0.1).epsilon * (1.0 + 1e-9));
+            assert!(report
+                .notes
+                .iter()
+                .any(|n| n.contains("could not be measured")));
+        }
+        // Two more: two degrees of freedom, a 2-D spread measured and searched for.
+        let mut measurable = one_more.clone();
+        let third = cs
+            .iter()
+            .enumerate()
+            .filter(|(i, c)| one_more[*i] && *c == &cs[1])
+            .map(|(i, _)| i)
+            .next()
+            .unwrap();
+        measurable[third] = false;
+        let (report, _) = tell(config(0.1), Some(&measurable));
+        let t = report.target.as_ref().unwrap();
+        assert!(t.measured && t.evaluations > 0, "{t:?}");
     }
 
     /// `updates` updates under the target `std` with `per` rollouts of each of 10 contexts,

@@ -173,7 +173,17 @@ pub fn overshoot_table(r: &ContextualResults) -> String {
             let tail: Vec<&empowered::TargetReport> =
                 t.records.iter().filter_map(|x| x.target.as_ref()).collect();
             let tail = &tail[tail.len().saturating_sub(LAST_UPDATES)..];
-            let reached = mean(&tail.iter().map(|x| x.achieved_entropy).collect::<Vec<_>>());
+            // An update that could not measure its target read the floor, not a spread.
+            let measured: Vec<f64> = tail
+                .iter()
+                .filter(|x| x.measured)
+                .map(|x| x.achieved_entropy)
+                .collect();
+            let reached = if measured.is_empty() {
+                f64::NAN
+            } else {
+                mean(&measured)
+            };
             // An update that measured no gap subtracted none: it enters the mean as 0.
             let gaps: Vec<f64> = tail.iter().filter_map(|x| x.per_context_gap).collect();
             let batch_gap = mean(
@@ -253,7 +263,14 @@ pub fn figure(
             beta.push(CurveSeries::new(label.clone(), medians).with_color(colour));
             let (m, sd): (Vec<f64>, Vec<f64>) = (0..updates)
                 .map(|i| {
-                    let s = Stat::of(&at(i, |t| t.achieved_entropy));
+                    // Unmeasured updates read the floor (−690 nats in 2-D): left out.
+                    let s = Stat::of(&at(i, |t| {
+                        if t.measured {
+                            t.achieved_entropy
+                        } else {
+                            f64::NAN
+                        }
+                    }));
                     (s.mean, s.std)
                 })
                 .unzip();
