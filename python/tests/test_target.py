@@ -208,23 +208,34 @@ def test_malformed_failed_flags_are_refused(failed, words):
         es.tell(thetas, rewards, outcomes, failed=failed)
 
 
-def test_contextual_and_mixture_take_failed_flags():
+def _flagged_pair():
+    # A contextual and a mixture algorithm under a 10 cm target, and a contextual batch
+    # of `n` rollouts over 11 repeated contexts: (contexts, thetas, rewards).
     dist = em.Gaussian(np.zeros(2), 0.09 * np.eye(2))
+    quad = {"grid_points_per_dim": 16}
     ces = em.ContextualEmpoweredSkills(
-        dist, 1, [-2, -2], [2, 2], target_outcome_std=[0.1, 0.1], seed=1,
-        quadrature={"grid_points_per_dim": 16},
+        dist, 1, [-2, -2], [2, 2], target_outcome_std=[0.1, 0.1], seed=1, quadrature=quad,
     )
-    c = (np.arange(30) % 11)[:, None] / 5.0 - 1.0
-    thetas = ces.ask(c)
-    rewards = -((thetas - np.hstack([c, -c])) ** 2).sum(axis=1)
+    mix = em.MixtureEmpoweredSkills(
+        dist, [-2, -2], [2, 2], target_outcome_std=[0.1, 0.1], seed=2, population_size=30,
+        quadrature=quad,
+    )
+
+    def batch(n):
+        c = (np.arange(n) % 11)[:, None] / 5.0 - 1.0
+        thetas = ces.ask(c)
+        return c, thetas, -((thetas - np.hstack([c, -c])) ** 2).sum(axis=1)
+
+    return ces, mix, batch
+
+
+def test_contextual_and_mixture_take_failed_flags():
+    ces, mix, batch = _flagged_pair()
+    c, thetas, rewards = batch(30)
     r = ces.tell(thetas, c, rewards, thetas, failed=np.arange(30) < 3)
     assert r.kl <= 0.5 * (1 + 1e-9) and r.to_dict()["target"] is not None
     with pytest.raises(ValueError, match="29 entries"):
         ces.tell(thetas, c, rewards, thetas, failed=[False] * 29)
-    mix = em.MixtureEmpoweredSkills(
-        dist, [-2, -2], [2, 2], target_outcome_std=[0.1, 0.1], seed=2, population_size=30,
-        quadrature={"grid_points_per_dim": 16},
-    )
     thetas = mix.ask()
     r = mix.tell(thetas, point_reward(thetas), thetas, failed=np.arange(len(thetas)) < 3)
     assert r.to_dict()["target"] is not None
@@ -241,25 +252,13 @@ def test_a_batch_too_failed_to_measure_takes_the_beta_zero_step():
     assert t["measured"] is False and t["beta"] == 0.0 and not t["reached"]
     assert math.isfinite(t["achieved_entropy"]) and r.kl <= 0.5 * (1 + 1e-9)
     assert any("could not be measured" in n for n in r.notes)
-    dist = em.Gaussian(np.zeros(2), 0.09 * np.eye(2))
-    mix = em.MixtureEmpoweredSkills(
-        dist, [-2, -2], [2, 2], target_outcome_std=[0.1, 0.1], seed=2, population_size=30,
-        quadrature={"grid_points_per_dim": 16},
-    )
+    ces, mix, batch = _flagged_pair()
     thetas = mix.ask()
     r = mix.tell(thetas, point_reward(thetas), thetas, failed=np.ones(len(thetas), bool))
     assert r.to_dict()["target"]["measured"] is False
-    ces = em.ContextualEmpoweredSkills(
-        dist, 1, [-2, -2], [2, 2], target_outcome_std=[0.1, 0.1], seed=1,
-        quadrature={"grid_points_per_dim": 16},
-    )
-    c = (np.arange(33) % 11)[:, None] / 5.0 - 1.0
-    thetas = ces.ask(c)
-    rewards = -((thetas - np.hstack([c, -c])) ** 2).sum(axis=1)
-    one_each = np.arange(33) >= 11
-    r = ces.tell(thetas, c, rewards, thetas, failed=one_each).to_dict()["target"]
+    c, thetas, rewards = batch(33)
+    r = ces.tell(thetas, c, rewards, thetas, failed=np.arange(33) >= 11).to_dict()["target"]
     assert r["measured"] is False and r["beta"] == 0.0
     # A report that measured its target leaves the key out.
-    thetas = ces.ask(c)
-    rewards = -((thetas - np.hstack([c, -c])) ** 2).sum(axis=1)
+    c, thetas, rewards = batch(33)
     assert "measured" not in ces.tell(thetas, c, rewards, thetas).to_dict()["target"]

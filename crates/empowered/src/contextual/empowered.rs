@@ -316,76 +316,80 @@ fn update(
         )
     };
     let mut report = UpdateReport::blank("contextual_empowered", iteration, policy.entropy());
-    let (sol, refined, beta) = match target {
+    // Under a target: the model of the outcome mean it measures around, and why the batch
+    // cannot measure it, if it cannot.
+    let measure = target.map(|h| {
+        let mean_model = mean_regressors(batch.contexts);
+        let n_failed = batch.failed.iter().filter(|&&f| f).count();
+        let dof = residual_dof(&mean_model, batch.failed);
+        (h, unmeasurable(dof, region.dim(), n_failed, n), mean_model)
+    });
+    let (sol, refined, beta) = match measure {
         None => {
             let (sol, refined) = solve(config.beta / s);
             (sol, refined, config.beta)
         }
-        Some(h) => {
-            let mean_model = mean_regressors(batch.contexts);
-            let n_failed = batch.failed.iter().filter(|&&f| f).count();
-            let dof = residual_dof(&mean_model, batch.failed);
-            if let Some(note) = unmeasurable(dof, region.dim(), n_failed, n) {
+        Some((h, Some(note), mean_model)) => {
+            let (sol, refined) = solve(0.0);
+            let w = target_weights(&sol.weights, batch.failed);
+            let reading = conditional_entropy_on(&outcomes, &mean_model, &w);
+            report.notes.push(note);
+            report.target = Some(unmeasured_report(h, reading, region.dim()));
+            (sol, refined, 0.0)
+        }
+        Some((h, None, mean_model)) => {
+            // Pooled, the spread within the contexts overstates their mean entropy when the
+            // clouds turn from context to context; the batch's own gap corrects it. The
+            // population gap is ≥ 0 (Jensen), so a negative estimate is noise, and it may not
+            // make the measure more lenient than the pooled one.
+            let gap = per_context_entropy_gap(&outcomes, batch.contexts, batch.failed)
+                .map(|g| g.max(0.0));
+            let entropy = |w: &[f64]| {
+                conditional_entropy_on(&outcomes, &mean_model, &target_weights(w, batch.failed))
+                    - gap.unwrap_or(0.0)
+            };
+            let reps = {
                 let (sol, refined) = solve(0.0);
-                let w = target_weights(&sol.weights, batch.failed);
-                let reading = conditional_entropy_on(&outcomes, &mean_model, &w);
-                report.notes.push(note);
-                report.target = Some(unmeasured_report(h, reading, region.dim()));
-                (sol, refined, 0.0)
-            } else {
-                // Pooled, the spread within the contexts overstates their mean entropy when the
-                // clouds turn from context to context; the batch's own gap corrects it. The
-                // population gap is ≥ 0 (Jensen), so a negative estimate is noise, and it may not
-                // make the measure more lenient than the pooled one.
-                let gap = per_context_entropy_gap(&outcomes, batch.contexts, batch.failed)
-                    .map(|g| g.max(0.0));
-                let entropy = |w: &[f64]| {
-                    conditional_entropy_on(&outcomes, &mean_model, &target_weights(w, batch.failed))
-                        - gap.unwrap_or(0.0)
-                };
-                let reps = {
-                    let (sol, refined) = solve(0.0);
-                    Evaluation {
-                        beta_s: 0.0,
-                        entropy: entropy(&sol.weights),
-                        converged: sol.status == SolverStatus::Converged,
-                        solution: (sol, refined),
-                    }
-                };
-                let reps_entropy = reps.entropy;
-                let (chosen, evaluations, reached) =
-                    search(h, beta_start / s, &config.target_search, reps, |beta_s| {
-                        let (sol, refined) = solve(beta_s);
-                        let e = entropy(&sol.weights);
-                        if !e.is_finite() {
-                            return Err(Error::Numerical(format!(
+                Evaluation {
+                    beta_s: 0.0,
+                    entropy: entropy(&sol.weights),
+                    converged: sol.status == SolverStatus::Converged,
+                    solution: (sol, refined),
+                }
+            };
+            let reps_entropy = reps.entropy;
+            let (chosen, evaluations, reached) =
+                search(h, beta_start / s, &config.target_search, reps, |beta_s| {
+                    let (sol, refined) = solve(beta_s);
+                    let e = entropy(&sol.weights);
+                    if !e.is_finite() {
+                        return Err(Error::Numerical(format!(
                             "the reweighted conditional outcome entropy at β = {} is not finite",
                             crate::error::short(beta_s * s)
                         )));
-                        }
-                        Ok(Evaluation {
-                            beta_s,
-                            entropy: e,
-                            converged: sol.status == SolverStatus::Converged,
-                            solution: (sol, refined),
-                        })
-                    })?;
-                let t = TargetReport {
-                    beta: chosen.beta_s * s,
-                    target_entropy: h,
-                    achieved_entropy: chosen.entropy,
-                    reps_entropy,
-                    reached,
-                    evaluations,
-                    per_context_gap: gap,
-                    measured: true,
-                };
-                report.notes.extend(not_reached_note(&t));
-                let beta = t.beta;
-                report.target = Some(t);
-                let (sol, refined) = chosen.solution;
-                (sol, refined, beta)
-            }
+                    }
+                    Ok(Evaluation {
+                        beta_s,
+                        entropy: e,
+                        converged: sol.status == SolverStatus::Converged,
+                        solution: (sol, refined),
+                    })
+                })?;
+            let t = TargetReport {
+                beta: chosen.beta_s * s,
+                target_entropy: h,
+                achieved_entropy: chosen.entropy,
+                reps_entropy,
+                reached,
+                evaluations,
+                per_context_gap: gap,
+                measured: true,
+            };
+            report.notes.extend(not_reached_note(&t));
+            let beta = t.beta;
+            report.target = Some(t);
+            let (sol, refined) = chosen.solution;
+            (sol, refined, beta)
         }
     };
     report.quadrature_refined = refined;
