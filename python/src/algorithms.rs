@@ -338,7 +338,11 @@ algorithm_class!(
 
 tell_method!(
     /// Updates from an evaluated population: thetas (N, d), rewards (N,) and outcomes
-    /// (N, m) in the outcome region, or (N,) integer categories in 0..K.
+    /// (N, m) in the outcome region, or (N,) integer categories in 0..K. `failed` (N,)
+    /// booleans mark the rollouts that failed, whose outcomes a diversity target leaves
+    /// out; with fewer than m + 1 rollouts left (one, for categories) no spread can be
+    /// measured, and the update takes the β = 0 step (`to_dict()["target"]["measured"]`
+    /// is False).
     EmpoweredSkills(thetas, rewards; outcomes)
 );
 

@@ -263,7 +263,12 @@ contextual_class!(
 
 tell_method!(
     /// Updates from thetas (N, d), their contexts (N, c), rewards (N,) and outcomes
-    /// (N, m) in the outcome region.
+    /// (N, m) in the outcome region. `failed` (N,) booleans mark the rollouts that failed,
+    /// whose outcomes a diversity target leaves out; where the others leave fewer than m
+    /// residual degrees of freedom around their per-context means (their count less the
+    /// number of distinct contexts among them, when contexts repeat), no spread can be
+    /// measured, and the update takes the β = 0 step (`to_dict()["target"]["measured"]`
+    /// is False).
     ContextualEmpoweredSkills(thetas, contexts, rewards; outcomes)
 );
 
