@@ -235,7 +235,8 @@ pub fn overshoot_table(r: &ContextualResults) -> String {
 }
 
 /// β and the entropy the update reached on its reweighted training batch (the target's
-/// own measure, mean ± std over trials) beside h* (grey), per target setting of both tasks.
+/// own measure, median over the trials that measured it) beside h* (grey), per target
+/// setting of both tasks.
 /// `None` without target settings.
 pub fn figure(
     results: &[ContextualResults],
@@ -261,24 +262,21 @@ pub fn figure(
             let colour = palette(entropy.len() / 2);
             let medians = (0..updates).map(|i| median(at(i, |t| t.beta))).collect();
             beta.push(CurveSeries::new(label.clone(), medians).with_color(colour));
-            let (m, sd): (Vec<f64>, Vec<f64>) = (0..updates)
+            // The median over trials: one trial whose batch collapsed (nearly every ball
+            // missed, −40 to −250 nats) set the scale of a mean and hid the rest at h*.
+            // Unmeasured updates read the floor (−690 nats in 2-D) and are left out.
+            let m: Vec<f64> = (0..updates)
                 .map(|i| {
-                    // Unmeasured updates read the floor (−690 nats in 2-D): left out.
-                    let s = Stat::of(&at(i, |t| {
-                        if t.measured {
-                            t.achieved_entropy
-                        } else {
-                            f64::NAN
-                        }
-                    }));
-                    (s.mean, s.std)
+                    let measured: Vec<f64> = trials
+                        .iter()
+                        .filter_map(|t| t.records[i].target.as_ref())
+                        .filter(|t| t.measured)
+                        .map(|t| t.achieved_entropy)
+                        .collect();
+                    median(measured)
                 })
-                .unzip();
-            entropy.push(
-                CurveSeries::new(format!("{label}: reached"), m)
-                    .with_std(sd)
-                    .with_color(colour),
-            );
+                .collect();
+            entropy.push(CurveSeries::new(format!("{label}: reached"), m).with_color(colour));
             let h = vec![row.target; updates];
             entropy.push(CurveSeries::new(format!("{label}: h*"), h).with_color(Rgb::GREY));
         }
@@ -294,7 +292,7 @@ pub fn figure(
         )
         .symlog(1e-3),
         CurvePanel::new(
-            "E_c[H(O | c)] of the reweighted batch, and h* (grey)",
+            "E_c[H(O | c)] of the reweighted batch (median over trials), and h* (grey)",
             "entropy [nats]",
             entropy,
         ),
