@@ -140,17 +140,76 @@ mod simd {
         _mm256_blendv_pd(y, v, _mm256_cmp_pd::<_CMP_UNORD_Q>(v, v))
     }
 
+    /// [`exp4`] on `V` vectors at once, each step applied to all of them before the next:
+    /// the degree-13 Horner chain is one long dependency, and a single chain in flight
+    /// leaves the multiplier and adder waiting on each other's latency. Each lane does
+    /// exactly `exp4`'s operations in its order, so the bits are the same.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn exp4_many<const V: usize>(x: [__m256d; V], shift: __m256d) -> [__m256d; V] {
+        let v = x.map(|x| _mm256_sub_pd(x, shift));
+        let xc =
+            v.map(|v| _mm256_min_pd(_mm256_max_pd(v, _mm256_set1_pd(LOW)), _mm256_set1_pd(HIGH)));
+        let kd = xc.map(|xc| {
+            _mm256_add_pd(
+                _mm256_mul_pd(xc, _mm256_set1_pd(LOG2E)),
+                _mm256_set1_pd(SHIFT),
+            )
+        });
+        let mut r = [_mm256_setzero_pd(); V];
+        let mut p = [_mm256_set1_pd(C0); V];
+        for i in 0..V {
+            let n = _mm256_sub_pd(kd[i], _mm256_set1_pd(SHIFT));
+            r[i] = _mm256_sub_pd(
+                _mm256_sub_pd(xc[i], _mm256_mul_pd(n, _mm256_set1_pd(LN2_HI))),
+                _mm256_mul_pd(n, _mm256_set1_pd(LN2_LO)),
+            );
+        }
+        for c in C {
+            for i in 0..V {
+                p[i] = _mm256_add_pd(_mm256_mul_pd(p[i], r[i]), _mm256_set1_pd(c));
+            }
+        }
+        let mut out = [_mm256_setzero_pd(); V];
+        for i in 0..V {
+            let bits = _mm256_slli_epi64::<52>(_mm256_add_epi64(
+                _mm256_castpd_si256(kd[i]),
+                _mm256_set1_epi64x(1023),
+            ));
+            let y = _mm256_mul_pd(p[i], _mm256_castsi256_pd(bits));
+            let y = _mm256_and_pd(y, _mm256_cmp_pd::<_CMP_GE_OQ>(v[i], _mm256_set1_pd(LOW)));
+            out[i] = _mm256_blendv_pd(y, v[i], _mm256_cmp_pd::<_CMP_UNORD_Q>(v[i], v[i]));
+        }
+        out
+    }
+
     /// The 4-lane kernel over the whole vectors of `xs`; returns how many values it did.
+    /// Blocks of four vectors run interleaved ([`exp4_many`]); the lane sums still add
+    /// the values in their order.
     ///
     /// # Safety
     /// The CPU must support AVX2.
     #[target_feature(enable = "avx2")]
     pub(super) unsafe fn avx2(xs: &mut [f64], shift: f64, acc: &mut [f64; 4]) -> usize {
+        const V: usize = 4;
         let s = _mm256_set1_pd(shift);
         // Unaligned loads and stores of exactly four f64: `acc` and each chunk hold four.
         let mut a = _mm256_loadu_pd(acc.as_ptr());
-        let mut done = 0;
-        for x in xs.chunks_exact_mut(4) {
+        let blocks = xs.len() / (4 * V) * (4 * V);
+        let (head, rest) = xs.split_at_mut(blocks);
+        for block in head.chunks_exact_mut(4 * V) {
+            let x: [__m256d; V] = std::array::from_fn(|i| _mm256_loadu_pd(block[4 * i..].as_ptr()));
+            let y = exp4_many(x, s);
+            for (i, y) in y.into_iter().enumerate() {
+                _mm256_storeu_pd(block[4 * i..].as_mut_ptr(), y);
+                a = _mm256_add_pd(a, y);
+            }
+        }
+        let mut done = blocks;
+        for x in rest.chunks_exact_mut(4) {
             let y = exp4(_mm256_loadu_pd(x.as_ptr()), s);
             _mm256_storeu_pd(x.as_mut_ptr(), y);
             a = _mm256_add_pd(a, y);

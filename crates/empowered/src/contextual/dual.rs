@@ -25,6 +25,11 @@ use crate::dual::{
 /// it only keeps a degenerate batch from running off.
 const V_BOUND: f64 = 1e6;
 
+/// nalgebra 0.35's `gemm` hands a product to `matrixmultiply` only when the rows and
+/// columns of both factors' first (the result's and the left factor's) exceed this (its
+/// `SMALL_DIM`), and otherwise runs one matrix–vector product per column.
+const NALGEBRA_SMALL_DIM: usize = 5;
+
 /// The outcome-entropy term of the dual.
 #[derive(Debug, Clone, Copy)]
 pub struct OutcomeTerm<'a> {
@@ -171,14 +176,16 @@ impl ContextualDual<'_> {
 
     /// p̂_j = softmax(ln w − G(ν∘κ_j)) for every context j and Σ_j ln Σ_m exp(·).
     ///
-    /// A batch that rolls each context out several times repeats columns of κ, and a
-    /// repeated column repeats p̂_j: each is computed once, and every sum over j below
+    /// Contexts whose ν∘κ_j are equal have the same p̂_j: a batch that rolls each context
+    /// out several times repeats columns of κ, and at ν = 0, where every solve starts,
+    /// all J columns are one. Each density is computed once, and every sum over j below
     /// runs in the order of j over the shared columns, so the results are the same to the
     /// bit as with one column per context.
     fn outcome_softmax(&self, nu: &[f64]) -> Option<OutcomeSoftmax> {
         let o = self.outcome?;
-        let j_count = o.kappa.ncols();
-        let (distinct, col) = match first_equal_columns(o.kappa) {
+        let (k, j_count) = (o.kappa.nrows(), o.kappa.ncols());
+        let scaled = DMatrix::from_fn(k, j_count, |l, j| o.kappa[(l, j)] * nu[l]);
+        let (mut distinct, col) = match first_equal_columns(&scaled) {
             None => ((0..j_count).collect(), (0..j_count).collect()),
             Some(first) => {
                 let distinct: Vec<usize> = (0..j_count).filter(|&j| first[j] == j).collect();
@@ -190,7 +197,14 @@ impl ContextualDual<'_> {
                 (distinct, col)
             }
         };
-        let (p, lse) = softmax_columns(o, nu, &distinct);
+        // nalgebra multiplies by a matrix of at most 5 columns with another kernel (one
+        // matrix–vector product per column) that sums in another order: copies of the first
+        // density, which no context reads, keep every product on the kernel J columns take.
+        let width = j_count.min(NALGEBRA_SMALL_DIM + 1);
+        while distinct.len() < width {
+            distinct.push(distinct[0]);
+        }
+        let (p, lse) = softmax_columns(o, &scaled, &distinct);
         let value = col.iter().map(|&c| lse[c]).sum();
         Some(OutcomeSoftmax { p, col, value })
     }
@@ -203,13 +217,17 @@ impl ContextualDual<'_> {
         nu: &[f64],
         moments: bool,
         hessian: bool,
-        softmax: Option<OutcomeSoftmax>,
+        softmax: Option<&OutcomeSoftmax>,
     ) -> Option<OutcomeEval> {
         let o = self.outcome?;
         let (k, j_count) = (o.kappa.nrows(), o.kappa.ncols());
+        let owned;
         let sm = match softmax {
             Some(s) => s,
-            None => self.outcome_softmax(nu)?,
+            None => {
+                owned = self.outcome_softmax(nu)?;
+                &owned
+            }
         };
         let value = sm.value;
         let inv_j = 1.0 / j_count as f64;
@@ -229,7 +247,7 @@ impl ContextualDual<'_> {
                 expected[l] += o.kappa[(l, j)] * e[(l, c)] * inv_j;
             }
         }
-        let hessian = hessian.then(|| subset_hessian(o, &gt, &sm, &e, inv_j));
+        let hessian = hessian.then(|| subset_hessian(o, &gt, sm, &e, inv_j));
         Some(OutcomeEval {
             value: value * inv_j,
             expected,
@@ -267,7 +285,7 @@ impl ContextualDual<'_> {
         &self,
         x: &[f64],
         hessian: bool,
-        softmax: Option<OutcomeSoftmax>,
+        softmax: Option<&OutcomeSoftmax>,
     ) -> ContextualEval {
         let (p, k) = (self.p(), self.k());
         let n = self.r.len();
@@ -397,7 +415,9 @@ impl ContextualDual<'_> {
             &mut notes,
         );
         x[0] = bounded.eta.ln();
-        let fin = self.eval(&x, false);
+        // The outcome densities depend on ν alone, which the bisection left as the last
+        // trial had it.
+        let fin = self.eval_reusing(&x, false, min.cache.as_ref().and_then(Option::as_ref));
         ContextualSolution {
             eta: bounded.eta,
             v: x[1..1 + p].to_vec(),
@@ -418,7 +438,7 @@ impl ContextualDual<'_> {
     }
 }
 
-/// For each column of κ the first column bit-equal to it; `None` when all are distinct.
+/// For each column the first column bit-equal to it; `None` when all are distinct.
 fn first_equal_columns(kappa: &DMatrix<f64>) -> Option<Vec<usize>> {
     let k = kappa.nrows();
     let mut seen: HashMap<Vec<u64>, usize> = HashMap::new();
@@ -438,11 +458,14 @@ fn first_equal_columns(kappa: &DMatrix<f64>) -> Option<Vec<usize>> {
 
 /// p̂ (M × |cols|) and lse for the contexts `cols`: logits ln w − G (ν ∘ κ_j), all at once
 /// as one M×k·k×|cols| product, then the softmax of each column in place, in the
-/// vectorised kernel of the plain dual.
-fn softmax_columns(o: OutcomeTerm<'_>, nu: &[f64], cols: &[usize]) -> (DMatrix<f64>, Vec<f64>) {
-    let k = o.kappa.nrows();
+/// vectorised kernel of the plain dual. `scaled` holds ν ∘ κ_j for every context j.
+fn softmax_columns(
+    o: OutcomeTerm<'_>,
+    scaled: &DMatrix<f64>,
+    cols: &[usize],
+) -> (DMatrix<f64>, Vec<f64>) {
     let m = o.nodes.nrows();
-    let scaled = DMatrix::from_fn(k, cols.len(), |l, c| o.kappa[(l, cols[c])] * nu[l]);
+    let scaled = scaled.select_columns(cols);
     let mut p = DMatrix::zeros(m, cols.len());
     p.gemm(-1.0, o.nodes, &scaled, 0.0);
     let lse = p
@@ -568,8 +591,8 @@ impl solver::Objective for ContextualDual<'_> {
         self.value_keeping(x)
     }
 
-    fn evaluate(&self, x: &[f64], cache: Option<Option<OutcomeSoftmax>>) -> ContextualEval {
-        self.eval_reusing(x, true, cache.flatten())
+    fn evaluate(&self, x: &[f64], cache: Option<&Option<OutcomeSoftmax>>) -> ContextualEval {
+        self.eval_reusing(x, true, cache.and_then(Option::as_ref))
     }
 
     fn converged(&self, ev: &ContextualEval, held: &[bool], opts: &SolverOptions) -> bool {

@@ -111,7 +111,7 @@ impl EmpoweredDual<'_> {
         &self,
         x: &[f64],
         hessian: bool,
-        nodes: Option<(Vec<f64>, f64)>,
+        nodes: Option<&(Vec<f64>, f64)>,
         hessian_nodes: usize,
     ) -> DualEval {
         let k = self.k();
@@ -125,7 +125,14 @@ impl EmpoweredDual<'_> {
         let mean_a: f64 = w.iter().zip(&a).map(|(w, a)| w * a).sum();
         let nu_v = DVector::from_column_slice(nu);
         let m_nodes = self.nodes.len();
-        let (p, lse_b) = nodes.unwrap_or_else(|| self.node_density(nu));
+        let owned;
+        let (p, lse_b): (&[f64], f64) = match nodes {
+            Some((p, lse)) => (p, *lse),
+            None => {
+                owned = self.node_density(nu);
+                (&owned.0, owned.1)
+            }
+        };
         // Nodes whose probability is below 1e-17 of the largest contribute less than
         // M·1e-17 to any expectation: skip them (p̂ is often very peaked). They are only
         // counted here; the list is built below only where it is used.
@@ -140,7 +147,7 @@ impl EmpoweredDual<'_> {
         let d_eta = self.epsilon + lse_a - ln_n - mean_a;
         let wv = DVector::from_column_slice(&w);
         let phi_w = self.phi.transpose() * &wv;
-        let acc = self.nodes.expectation(&p, Some(threshold));
+        let acc = self.nodes.expectation(p, Some(threshold));
         let g_p = DVector::from_vec(acc);
         let residual = &phi_w - &g_p;
         let mut grad = DVector::zeros(k + 1);
@@ -286,7 +293,8 @@ impl EmpoweredDual<'_> {
             &mut notes,
         );
         x[0] = bounded.eta.ln();
-        let fin = self.eval(&x, false);
+        // p̂ depends on ν alone, which the bisection left as the last trial had it.
+        let fin = self.eval_with_logits(&x, false, min.cache.as_ref(), opts.hessian_nodes);
         DualSolution {
             eta: bounded.eta,
             nu,
@@ -317,7 +325,7 @@ impl solver::Objective for PlainObjective<'_, '_> {
         self.dual.value_and_logits(x)
     }
 
-    fn evaluate(&self, x: &[f64], cache: Option<Self::Cache>) -> DualEval {
+    fn evaluate(&self, x: &[f64], cache: Option<&Self::Cache>) -> DualEval {
         self.dual
             .eval_with_logits(x, true, cache, self.hessian_nodes)
     }

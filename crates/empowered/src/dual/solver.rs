@@ -42,16 +42,19 @@ pub(crate) trait Objective {
     /// The value alone at a trial point.
     fn trial(&self, x: &[f64]) -> (f64, Self::Cache);
     /// Value, gradient and Hessian at x, reusing a trial's cache at the same point.
-    fn evaluate(&self, x: &[f64], cache: Option<Self::Cache>) -> Self::Eval;
+    fn evaluate(&self, x: &[f64], cache: Option<&Self::Cache>) -> Self::Eval;
     /// Whether `eval` meets the tolerances of `opts`; `held[i]` marks a variable on its
     /// bound whose gradient points outwards (its residual does not count).
     fn converged(&self, eval: &Self::Eval, held: &[bool], opts: &SolverOptions) -> bool;
 }
 
 /// Where [`minimise`] ended.
-pub(crate) struct Minimum<E> {
+pub(crate) struct Minimum<E, C> {
     /// The last accepted point.
     pub x: Vec<f64>,
+    /// The trial's cache at `x` (`None` when no step was accepted), for an evaluation at
+    /// the end that needs the same expensive part.
+    pub cache: Option<C>,
     /// Newton iterations.
     pub iterations: usize,
     /// Whether the tolerances were met (or the stall rule ended the solve).
@@ -69,7 +72,7 @@ pub(crate) fn minimise<O: Objective>(
     lower: &[f64],
     upper: &[f64],
     opts: &SolverOptions,
-) -> Minimum<O::Eval> {
+) -> Minimum<O::Eval, O::Cache> {
     let dim = x0.len();
     let project = |x: &mut [f64]| {
         for (i, v) in x.iter_mut().enumerate() {
@@ -80,6 +83,7 @@ pub(crate) fn minimise<O: Objective>(
     let on_hi = |x: &[f64], i: usize| x[i] >= upper[i] - 1e-12 * (1.0 + upper[i].abs());
     let mut x = x0;
     project(&mut x);
+    let mut last_cache = None;
     let mut iterations = 0;
     let mut converged = false;
     let mut stalled_eval = None;
@@ -194,6 +198,7 @@ pub(crate) fn minimise<O: Objective>(
             .zip(&x)
             .any(|(a, b)| (a - b).abs() > 1e-15 * (1.0 + b.abs()));
         x = xn;
+        last_cache = Some(cache);
         if !moved {
             break;
         }
@@ -206,7 +211,7 @@ pub(crate) fn minimise<O: Objective>(
         };
         let previous_weights = (opts.weight_tolerance > 0.0).then(|| ev.weights().to_vec());
         // The accepted trial evaluated the dual's expensive part at the new point: reuse it.
-        ev = objective.evaluate(&x, Some(cache));
+        ev = objective.evaluate(&x, last_cache.as_ref());
         // In the flat directions left at a bound, progress no longer changes what the
         // update uses: stop once the sample weights (mean 1/N) move by less than
         // `weight_tolerance`, or the dual value stalls, for two steps in a row.
@@ -225,6 +230,7 @@ pub(crate) fn minimise<O: Objective>(
     }
     Minimum {
         x,
+        cache: last_cache,
         iterations,
         converged,
         stalled: stalled_eval,

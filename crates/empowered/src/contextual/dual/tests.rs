@@ -116,7 +116,10 @@ fn subset_hessian_and_reused_densities_match_the_direct_forms() {
     let x = [0.3f64.ln(), 0.2, -0.4, 1.5, -0.8, 0.3];
     // A trial's densities reused by the full evaluation: the same bits.
     let (_, kept) = dual.value_keeping(&x);
-    let (a, b) = (dual.eval_reusing(&x, true, kept), dual.eval(&x, true));
+    let (a, b) = (
+        dual.eval_reusing(&x, true, kept.as_ref()),
+        dual.eval(&x, true),
+    );
     assert_eq!(
         (a.value, &a.grad, &a.hessian),
         (b.value, &b.grad, &b.hessian)
@@ -297,26 +300,47 @@ fn contextual_reps_solution_keeps_the_context_moments_and_the_bound() {
 fn repeated_contexts_give_the_same_evaluation_to_the_bit() {
     // The reproduction's size: 1,024 nodes, 6 features, 10 contexts of 5 rollouts, each
     // context's five columns apart in the batch. Densities, moments and Hessian computed
-    // once per distinct context equal those computed for each of the 50 columns, bit for
-    // bit.
-    let (m, k, distinct, per) = (1024, 6, 10, 5);
+    // once per distinct ν∘κ_j equal those computed for each of the 50 columns, bit for
+    // bit: for repeated contexts, and at ν = 0 (where every solve starts) for any.
+    let (k, distinct, per) = (6, 10, 5);
     let n = distinct * per;
-    let nodes = DMatrix::from_fn(m, k, |i, l| ((i * (l + 3)) % 17) as f64 / 8.0 - 1.0);
-    let log_w = vec![-(m as f64).ln(); m];
     let kappa = DMatrix::from_fn(k, n, |l, j| {
         1.0 + 0.1 * (((j % distinct) * 7 + l * 3) % 11) as f64
     });
+    let nu: Vec<f64> = (0..k).map(|l| 0.3 * l as f64 - 0.7).collect();
+    assert!(first_equal_columns(&kappa).is_some());
+    assert_sharing_is_exact(&kappa, &nu, distinct);
+    // Distinct contexts take one column each, but at ν = 0 they share one.
+    let apart = DMatrix::from_fn(k, n, |l, j| kappa[(l, j)] + 1e-9 * j as f64);
+    assert!(first_equal_columns(&apart).is_none());
+    assert_sharing_is_exact(&apart, &nu, n);
+    assert_sharing_is_exact(&apart, &[0.0; 6], 1);
+    let wide = DMatrix::from_fn(20, n, |l, j| (0.3 * (j * 7 + l * 3) as f64).cos().abs());
+    assert_sharing_is_exact(&wide, &[0.0; 20], 1);
+    let nu: Vec<f64> = (0..20).map(|l| (1.3 * l as f64).sin()).collect();
+    assert_sharing_is_exact(&wide, &nu, n);
+}
+
+/// The dual on 1,024 nodes and the given κ shares `distinct` densities at ν, and its
+/// densities, value, gradient and Hessian equal those of one density per column.
+fn assert_sharing_is_exact(kappa: &DMatrix<f64>, nu: &[f64], distinct: usize) {
+    let (m, k, n) = (1024, kappa.nrows(), kappa.ncols());
+    // Values of full precision, so that sums in another order round differently.
+    let nodes = DMatrix::from_fn(m, k, |i, l| (0.37 * (i * (l + 3)) as f64).sin());
+    let log_w: Vec<f64> = (0..m)
+        .map(|i| -(m as f64).ln() + 0.1 * (i as f64).cos())
+        .collect();
     let phi = DMatrix::from_fn(n, k, |i, l| ((i * 5 + l * 2) % 9) as f64 / 9.0 - 0.4);
     let hessian_nodes: Vec<usize> = (0..m).step_by(4).collect();
     let o = OutcomeTerm {
         phi: &phi,
         nodes: &nodes,
         log_w: &log_w,
-        kappa: &kappa,
+        kappa,
         hessian_nodes: Some(&hessian_nodes),
     };
     let r: Vec<f64> = (0..n).map(|i| -(((i * 7) % 5) as f64) / 2.0).collect();
-    let psi = DMatrix::from_fn(n, 1, |i, _| ((i % distinct) as f64 - 4.5) / 3.0);
+    let psi = DMatrix::from_fn(n, 1, |i, _| ((i % 10) as f64 - 4.5) / 3.0);
     let dual = ContextualDual {
         r: &r,
         psi: &psi,
@@ -324,11 +348,13 @@ fn repeated_contexts_give_the_same_evaluation_to_the_bit() {
         beta: 1.0,
         epsilon: 0.5,
     };
-    let nu: Vec<f64> = (0..k).map(|l| 0.3 * l as f64 - 0.7).collect();
-    assert!(first_equal_columns(&kappa).is_some());
-    let shared = dual.outcome_softmax(&nu).unwrap();
-    assert_eq!(shared.p.ncols(), distinct);
-    let (full, lse) = softmax_columns(o, &nu, &(0..n).collect::<Vec<_>>());
+    let shared = dual.outcome_softmax(nu).unwrap();
+    let used: std::collections::BTreeSet<usize> = shared.col.iter().copied().collect();
+    assert_eq!(used.len(), distinct);
+    // Padded to the width at which every product runs on matrixmultiply's kernel.
+    assert_eq!(shared.p.ncols(), distinct.max(6));
+    let scaled = DMatrix::from_fn(k, n, |l, j| kappa[(l, j)] * nu[l]);
+    let (full, lse) = softmax_columns(o, &scaled, &(0..n).collect::<Vec<_>>());
     let bits = |s: &[f64]| s.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
     for j in 0..n {
         assert_eq!(
@@ -339,7 +365,7 @@ fn repeated_contexts_give_the_same_evaluation_to_the_bit() {
     assert_eq!(shared.value.to_bits(), lse.iter().sum::<f64>().to_bits());
     // The whole evaluation, from the shared densities and from one column per context.
     let mut x = vec![0.2, 0.1];
-    x.extend(&nu);
+    x.extend(nu);
     let unshared = OutcomeSoftmax {
         p: full,
         col: (0..n).collect(),
@@ -347,14 +373,11 @@ fn repeated_contexts_give_the_same_evaluation_to_the_bit() {
     };
     let (a, b) = (
         dual.eval(&x, true),
-        dual.eval_reusing(&x, true, Some(unshared)),
+        dual.eval_reusing(&x, true, Some(&unshared)),
     );
     assert_eq!(a.value.to_bits(), b.value.to_bits());
     assert_eq!(bits(a.grad.as_slice()), bits(b.grad.as_slice()));
     let (ha, hb) = (a.hessian.unwrap(), b.hessian.unwrap());
     assert_eq!(bits(ha.as_slice()), bits(hb.as_slice()));
     assert!(ha.amax() > 1e-3);
-    // Distinct contexts take one column each, as before.
-    let apart = DMatrix::from_fn(k, n, |l, j| kappa[(l, j)] + 1e-9 * j as f64);
-    assert!(first_equal_columns(&apart).is_none());
 }
