@@ -19,16 +19,12 @@ use nalgebra::{DMatrix, DVector};
 use crate::algorithm::SolverStatus;
 use crate::dual::{
     log_sum_exp, softmax_in_place, softmax_into, solver, top_mass_nodes, SolverOptions,
+    NALGEBRA_SMALL_DIM,
 };
 
 /// Bound on |v| in standardised units: far beyond any baseline of standardised rewards,
 /// it only keeps a degenerate batch from running off.
 const V_BOUND: f64 = 1e6;
-
-/// nalgebra 0.35's `gemm` hands a product to `matrixmultiply` only when the rows and
-/// columns of both factors' first (the result's and the left factor's) exceed this (its
-/// `SMALL_DIM`), and otherwise runs one matrix–vector product per column.
-const NALGEBRA_SMALL_DIM: usize = 5;
 
 /// The outcome-entropy term of the dual.
 #[derive(Debug, Clone, Copy)]
@@ -198,11 +194,13 @@ impl ContextualDual<'_> {
             }
         };
         // nalgebra multiplies by a matrix of at most 5 columns with another kernel (one
-        // matrix–vector product per column) that sums in another order: copies of the first
-        // density, which no context reads, keep every product on the kernel J columns take.
-        let width = j_count.min(NALGEBRA_SMALL_DIM + 1);
-        while distinct.len() < width {
-            distinct.push(distinct[0]);
+        // matrix–vector product per column) that sums in another order: where J columns
+        // would take `matrixmultiply`'s kernel, copies of the first density, which no
+        // context reads, keep every product on it.
+        if j_count > NALGEBRA_SMALL_DIM {
+            while distinct.len() <= NALGEBRA_SMALL_DIM {
+                distinct.push(distinct[0]);
+            }
         }
         let (p, lse) = softmax_columns(o, &scaled, &distinct);
         let value = col.iter().map(|&c| lse[c]).sum();

@@ -4,8 +4,8 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::features::splitmix64;
+use super::{gram_into, SolverOptions, HESSIAN_NODES};
 use super::{log_sum_exp, softmax_in_place, softmax_into, solver, DualSolution, NodeFeatures};
-use super::{SolverOptions, HESSIAN_NODES};
 
 /// The Empowered Skills dual on samples: features Φ (N×k) of the sample outcomes, the
 /// quadrature rule (node features G for M nodes, ln w: M) and the standardised rewards.
@@ -204,10 +204,7 @@ impl EmpoweredDual<'_> {
             }
             let mut cov = DMatrix::<f64>::zeros(k, k);
             if !subset.is_empty() && k > 0 {
-                let s_len = subset.len();
-                let dm = nalgebra::DMatrixView::from_slice(&centred, k, s_len);
-                let dt = nalgebra::DMatrixView::from_slice_with_strides(&centred, s_len, k, k, 1);
-                cov.gemm(1.0, &dm, &dt, 0.0);
+                gram_into(&centred, k, subset.len(), &mut cov);
             }
             for i in 0..k {
                 for j in 0..k {

@@ -351,8 +351,9 @@ fn assert_sharing_is_exact(kappa: &DMatrix<f64>, nu: &[f64], distinct: usize) {
     let shared = dual.outcome_softmax(nu).unwrap();
     let used: std::collections::BTreeSet<usize> = shared.col.iter().copied().collect();
     assert_eq!(used.len(), distinct);
-    // Padded to the width at which every product runs on matrixmultiply's kernel.
-    assert_eq!(shared.p.ncols(), distinct.max(6));
+    // Padded to the width at which every product runs on matrixmultiply's kernel, as J
+    // columns would.
+    assert_eq!(shared.p.ncols(), distinct.max(6.min(n)));
     let scaled = DMatrix::from_fn(k, n, |l, j| kappa[(l, j)] * nu[l]);
     let (full, lse) = softmax_columns(o, &scaled, &(0..n).collect::<Vec<_>>());
     let bits = |s: &[f64]| s.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
