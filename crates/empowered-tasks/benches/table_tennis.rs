@@ -38,6 +38,27 @@ fn bench(c: &mut Criterion) {
             black_box(task.rollout(black_box(&samples[i]), 0).expect("valid θ"))
         })
     });
+    // A noisy gun gives every seed its own incoming ball, which no precomputed flight
+    // serves: the rollout as the contextual task and noisy experiments see it.
+    let noisy = TableTennisTask::new(TableTennisConfig {
+        ball_gun: BallGun {
+            position_noise: 0.01,
+            velocity_noise: 0.05,
+            ..BallGun::default()
+        },
+        ..TableTennisConfig::default()
+    })
+    .expect("noisy config");
+    group.bench_function("rollout_noisy_gun", |b| {
+        b.iter(|| {
+            i = (i + 1) % samples.len();
+            black_box(
+                noisy
+                    .rollout(black_box(&samples[i]), i as u64)
+                    .expect("valid θ"),
+            )
+        })
+    });
     group.bench_function("rollout_with_trace", |b| {
         b.iter(|| {
             i = (i + 1) % samples.len();

@@ -23,7 +23,7 @@
 
 use nalgebra::Vector3;
 
-use super::physics::{Ball, Contact, ContactKind, Physics, RacketMotion, RacketState};
+use super::physics::{Ball, Contact, ContactKind, FreeFlight, Physics, RacketMotion, RacketState};
 use super::robot::{Joints, Robot};
 
 /// Joint positions and velocities sampled every `dt` from time 0 (the ball's launch).
@@ -185,6 +185,24 @@ pub fn simulate(
     trajectory: &JointTrajectory,
     options: &EpisodeOptions,
 ) -> Episode {
+    simulate_with_flight(physics, robot, ball, trajectory, options, None)
+}
+
+/// [`simulate`], replaying the steps of `flight` where the episode's ball is the flight's
+/// and the racket takes no part: the same episode bit for bit, with fewer integrations
+/// when `flight` was computed from this launch ([`FreeFlight`]). A flight of another
+/// physics is ignored.
+pub fn simulate_with_flight(
+    physics: &Physics,
+    robot: &Robot,
+    ball: Ball,
+    trajectory: &JointTrajectory,
+    options: &EpisodeOptions,
+    flight: Option<&FreeFlight>,
+) -> Episode {
+    // Once the ball leaves the flight it does not come back to it (except by a coincidence
+    // of all its bits), so the comparisons stop at the first mismatch.
+    let mut flight = flight.filter(|f| f.serves(physics));
     let cfg = physics.config();
     let dt = cfg.dt;
     let r = cfg.ball_radius;
@@ -221,7 +239,8 @@ pub fn simulate(
     let near_disc = cfg.racket_radius + r + SKIP_MARGIN;
     // The racket state at the current step's start, if computed.
     let mut racket: Option<RacketState> = None;
-    let mut skipped: Vec<Skipped> = Vec::with_capacity(steps);
+    // Sized for a usual episode, not by `max_time`, which may be huge.
+    let mut skipped: Vec<Skipped> = Vec::with_capacity(steps.min(4096));
     let first = state_at(0);
     // The racket centre last computed, and a bound on the distance it has moved since.
     let mut anchor = first.centre;
@@ -285,7 +304,24 @@ pub fn simulate(
             None
         };
         contacts.clear();
-        physics.step(&mut ball, motion.as_ref(), &mut contacts);
+        let replayed = match (flight, &motion) {
+            (Some(f), None) => f.step_unchecked(k, &ball),
+            _ => None,
+        };
+        match replayed {
+            Some((next, cached)) => {
+                ball = *next;
+                contacts.extend_from_slice(cached);
+            }
+            None => {
+                // A step with the racket may leave the ball on the flight (a miss), so
+                // only a step without it that finds no match ends the replay.
+                if motion.is_none() {
+                    flight = None;
+                }
+                physics.step(&mut ball, motion.as_ref(), &mut contacts);
+            }
+        }
         let t0 = k as f64 * dt;
         let racket_finite = motion.is_none_or(|m| {
             m.end

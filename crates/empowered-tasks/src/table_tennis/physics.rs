@@ -593,6 +593,100 @@ impl Segment {
     }
 }
 
+/// The steps of one launch's flight without the racket, computed once so that episodes
+/// from the same launch replay them instead of integrating again.
+///
+/// A step without the racket is a function of the ball's state alone, so wherever an
+/// episode's ball at step k has the bits of this flight's ball at step k and the racket
+/// takes no part in the step, the step's result is this flight's, bit for bit. With the
+/// noise-free ball gun every rollout starts from the same launch and replays the incoming
+/// flight up to the racket's reach, and a miss replays all of it.
+///
+/// ```
+/// use empowered_tasks::table_tennis::physics::{FreeFlight, Physics, PhysicsConfig};
+/// use empowered_tasks::table_tennis::player::BallGun;
+///
+/// let physics = Physics::new(PhysicsConfig::default()).unwrap();
+/// let launch = BallGun::default().nominal();
+/// let flight = FreeFlight::new(&physics, launch, 100);
+/// let (mut ball, mut contacts) = (launch, Vec::new());
+/// physics.step(&mut ball, None, &mut contacts);
+/// let (next, cached) = flight.step(&physics, 0, &launch).unwrap();
+/// assert_eq!((*next, cached), (ball, &contacts[..]));
+/// // Another state at that step, or another physics, is not served.
+/// assert!(flight.step(&physics, 1, &launch).is_none());
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct FreeFlight {
+    config: PhysicsConfig,
+    /// The ball before step k is `balls[k]`, after it `balls[k + 1]`.
+    balls: Vec<Ball>,
+    contacts: Vec<Contact>,
+    /// Step k's contacts are `contacts[ends[k]..ends[k + 1]]`.
+    ends: Vec<usize>,
+}
+
+impl FreeFlight {
+    /// The first `steps` steps from `launch` (fewer if the ball stops on the floor, after
+    /// which it no longer moves; a stopped ball's step is not served).
+    pub fn new(physics: &Physics, launch: Ball, steps: usize) -> Self {
+        let mut ball = launch;
+        let (mut balls, mut contacts, mut ends) = (vec![ball], Vec::new(), vec![0]);
+        for _ in 0..steps {
+            if ball.stopped {
+                break;
+            }
+            physics.step(&mut ball, None, &mut contacts);
+            balls.push(ball);
+            ends.push(contacts.len());
+        }
+        Self {
+            config: physics.config().clone(),
+            balls,
+            contacts,
+            ends,
+        }
+    }
+
+    /// The number of steps held.
+    pub fn len(&self) -> usize {
+        self.balls.len() - 1
+    }
+
+    /// True if no step is held.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Whether `physics` is the one the steps were computed with.
+    pub fn serves(&self, physics: &Physics) -> bool {
+        physics.config == self.config
+    }
+
+    /// Step `k` without the racket from `ball` (the ball after it and the step's contacts),
+    /// if `ball` has the bits of this flight's ball before step `k` and `physics` is the
+    /// flight's; `None` otherwise. Equivalent to [`Physics::step`] with no racket.
+    pub fn step(&self, physics: &Physics, k: usize, ball: &Ball) -> Option<(&Ball, &[Contact])> {
+        if !self.serves(physics) {
+            return None;
+        }
+        self.step_unchecked(k, ball)
+    }
+
+    /// [`Self::step`] for a physics already checked with [`Self::serves`].
+    #[inline]
+    pub(crate) fn step_unchecked(&self, k: usize, ball: &Ball) -> Option<(&Ball, &[Contact])> {
+        let before = self.balls.get(k)?;
+        let next = self.balls.get(k + 1)?;
+        let bits = |b: &Ball| {
+            let (p, v) = (&b.position, &b.velocity);
+            [p.x, p.y, p.z, v.x, v.y, v.z].map(f64::to_bits)
+        };
+        (bits(before) == bits(ball) && !ball.stopped)
+            .then(|| (next, &self.contacts[self.ends[k]..self.ends[k + 1]]))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -73,8 +73,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::episode::{simulate, Episode, EpisodeEnd, EpisodeOptions, JointTrajectory};
-use super::physics::{Ball, Physics, PhysicsConfig};
+use super::episode::{simulate_with_flight, Episode, EpisodeEnd, EpisodeOptions, JointTrajectory};
+use super::physics::{Ball, FreeFlight, Physics, PhysicsConfig};
 use super::player::{return_to_rest, BallGun, HitPlan, Player, PlayerConfig};
 use super::reward::RewardShape;
 use super::robot::{Joints, Robot, RobotConfig, DOF};
@@ -235,7 +235,14 @@ pub struct TableTennisTask {
     mean: Vec<f64>,
     /// RMS residual of the imitation fit per joint.
     residuals: Vec<f64>,
+    /// The nominal launch's flight without the racket, which every rollout from that
+    /// launch replays up to the racket's reach (bit for bit; [`FreeFlight`]).
+    flight: FreeFlight,
 }
+
+/// At most this many steps of the nominal flight are precomputed (40 s at 500 Hz; the
+/// ball reaches the floor long before).
+const MAX_FLIGHT_STEPS: usize = 20_000;
 
 /// One sample of the return-to-rest responses (see `TableTennisTask::return_basis`).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -345,6 +352,8 @@ impl TableTennisTask {
                 }
             })
             .collect();
+        let steps = (config.max_time / dt).round().min(MAX_FLIGHT_STEPS as f64) as usize;
+        let flight = FreeFlight::new(&physics, config.ball_gun.nominal(), steps);
         let task = Self {
             config,
             physics,
@@ -359,6 +368,7 @@ impl TableTennisTask {
             return_basis,
             mean,
             residuals,
+            flight,
         };
         let initial = task.joint_trajectory(&task.mean)?;
         if let Some(k) = initial.q.iter().position(|q| !task.robot.within_limits(q)) {
@@ -559,12 +569,13 @@ impl TableTennisTask {
             let q = trajectory.q.iter().map(|q| self.robot.clamp(q)).collect();
             JointTrajectory { q, ..trajectory }
         };
-        let episode = simulate(
+        let episode = simulate_with_flight(
             &self.physics,
             &self.robot,
             ball,
             &trajectory,
             &self.options(record),
+            Some(&self.flight),
         );
         Ok(self.judge(&episode, in_limits))
     }

@@ -1,6 +1,7 @@
 //! Speed work on the table-tennis rollout must not change a single bit of its results: 4,000
 //! rollouts (with and without their traces) are folded into digests that were computed
-//! before the 2026-12-21 changes (at a4990d0) and are compared here.
+//! before the changes and are compared here: with a noisy gun before the 2026-12-21 changes
+//! (at a4990d0), with the noise-free gun before the precomputed free flight (at 5119f84).
 
 use empowered_tasks::table_tennis::player::BallGun;
 use empowered_tasks::table_tennis::task::{TableTennisConfig, TableTennisTask};
@@ -44,22 +45,12 @@ fn theta(task: &TableTennisTask, i: u64) -> Vec<f64> {
         .collect()
 }
 
-#[test]
-fn four_thousand_rollouts_are_bit_identical_to_the_reference() {
-    // A noisy gun, so that the seed moves the incoming ball too.
-    let config = TableTennisConfig {
-        ball_gun: BallGun {
-            position_noise: 0.01,
-            velocity_noise: 0.05,
-            ..BallGun::default()
-        },
-        ..TableTennisConfig::default()
-    };
-    let task = TableTennisTask::new(config).unwrap();
+/// Rolls out 4,000 θ (every 10th with its trace) and folds them into two digests.
+fn digests(task: &TableTennisTask) -> (u64, u64) {
     let (mut rollouts, mut traces) = (Digest::new(), Digest::new());
     let mut failures = std::collections::BTreeMap::<String, usize>::new();
     for i in 0..4000u64 {
-        let theta = theta(&task, i);
+        let theta = theta(task, i);
         let r = if i % 10 == 0 {
             let (r, t) = task.rollout_with_trace(&theta, i).unwrap();
             t.ball_path
@@ -99,15 +90,45 @@ fn four_thousand_rollouts_are_bit_identical_to_the_reference() {
             "{failures:?}"
         );
     }
+    (rollouts.0, traces.0)
+}
+
+#[test]
+fn four_thousand_rollouts_are_bit_identical_to_the_reference() {
+    // A noisy gun, so that the seed moves the incoming ball too.
+    let config = TableTennisConfig {
+        ball_gun: BallGun {
+            position_noise: 0.01,
+            velocity_noise: 0.05,
+            ..BallGun::default()
+        },
+        ..TableTennisConfig::default()
+    };
+    let (rollouts, traces) = digests(&TableTennisTask::new(config).unwrap());
     assert_eq!(
-        (rollouts.0, traces.0),
+        (rollouts, traces),
         (REFERENCE_ROLLOUTS, REFERENCE_TRACES),
-        "digests {:#018x} {:#018x}",
-        rollouts.0,
-        traces.0
+        "digests {rollouts:#018x} {traces:#018x}"
+    );
+}
+
+/// The default, noise-free gun: every rollout meets the same incoming ball, the case the
+/// task's precomputed free flight serves.
+#[test]
+fn four_thousand_rollouts_of_the_noise_free_gun_are_bit_identical_to_the_reference() {
+    let (rollouts, traces) = digests(&TableTennisTask::new(TableTennisConfig::default()).unwrap());
+    assert_eq!(
+        (rollouts, traces),
+        (REFERENCE_NOISE_FREE_ROLLOUTS, REFERENCE_NOISE_FREE_TRACES),
+        "digests {rollouts:#018x} {traces:#018x}"
     );
 }
 
 /// The digests of the rollouts and traces at a4990d0.
 const REFERENCE_ROLLOUTS: u64 = 0xee36_5c9b_d9b5_76e3;
 const REFERENCE_TRACES: u64 = 0x27dd_f556_3d5f_9da4;
+
+/// The digests of the noise-free gun's rollouts and traces at 5119f84, before the free
+/// flight was precomputed.
+const REFERENCE_NOISE_FREE_ROLLOUTS: u64 = 0x7f30_f8d4_0566_3cae;
+const REFERENCE_NOISE_FREE_TRACES: u64 = 0x57c6_cc9c_9e18_5af7;

@@ -1,10 +1,10 @@
-//! Episodes: the out-of-reach shortcut keeps the closest approach exact, and the episode
-//! ends where the spec says.
+//! Episodes: the out-of-reach shortcut keeps the closest approach exact, a replayed free
+//! flight changes no bit, and the episode ends where the spec says.
 
 use empowered_tasks::table_tennis::episode::{
-    disc_distance, simulate, EpisodeEnd, EpisodeOptions, JointTrajectory,
+    disc_distance, simulate, simulate_with_flight, EpisodeEnd, EpisodeOptions, JointTrajectory,
 };
-use empowered_tasks::table_tennis::physics::{Ball, Physics, PhysicsConfig};
+use empowered_tasks::table_tennis::physics::{Ball, FreeFlight, Physics, PhysicsConfig};
 use empowered_tasks::table_tennis::player::BallGun;
 use empowered_tasks::table_tennis::task::{TableTennisConfig, TableTennisTask};
 use empowered_tasks::table_tennis::Vector3;
@@ -129,4 +129,62 @@ fn time_limit_and_recording() {
     // 250 steps recorded every 10 steps, plus the final position.
     assert_eq!(episode.ball_path.len(), 26);
     assert_eq!(episode.racket_path.len(), 25);
+}
+
+#[test]
+fn replaying_the_free_flight_changes_no_bit_of_an_episode() {
+    let task = TableTennisTask::new(TableTennisConfig::default()).unwrap();
+    let physics = task.player().physics();
+    let robot = task.robot();
+    let launch = BallGun::default().nominal();
+    let options = EpisodeOptions {
+        record_every: 5,
+        ..EpisodeOptions::default()
+    };
+    let flight = FreeFlight::new(physics, launch, 1500);
+    let short = FreeFlight::new(physics, launch, 40);
+    let other = Physics::new(PhysicsConfig {
+        drag: physics.config().drag * 1.01,
+        ..physics.config().clone()
+    })
+    .unwrap();
+    let foreign = FreeFlight::new(&other, launch, 1500);
+    let mut ends = std::collections::BTreeSet::new();
+    let mean = task.initial_mean();
+    for i in 0..120 {
+        // From the initial stroke to strokes far off it: hits, misses and near misses.
+        let theta: Vec<f64> = mean
+            .iter()
+            .enumerate()
+            .map(|(j, m)| {
+                m + 0.02 * (i as f64) * ((i * 7 + j * 3) % 11) as f64 / 11.0
+                    - 0.1 * (j % 2) as f64 * (i % 3) as f64
+            })
+            .collect();
+        let trajectory = task.joint_trajectory(&theta).unwrap();
+        let direct = simulate(physics, robot, launch, &trajectory, &options);
+        for f in [&flight, &short, &foreign] {
+            let replayed =
+                simulate_with_flight(physics, robot, launch, &trajectory, &options, Some(f));
+            // Debug prints every float to the bit (shortest round trip, signed zeros).
+            assert_eq!(format!("{replayed:?}"), format!("{direct:?}"), "θ {i}");
+        }
+        // Another launch matches nothing in the flight and is simulated as before.
+        let moved = Ball::new(
+            launch.position + Vector3::new(1e-9, 0.0, 0.0),
+            launch.velocity,
+        );
+        let direct = simulate(physics, robot, moved, &trajectory, &options);
+        let replayed =
+            simulate_with_flight(physics, robot, moved, &trajectory, &options, Some(&flight));
+        assert_eq!(
+            format!("{replayed:?}"),
+            format!("{direct:?}"),
+            "θ {i}, moved launch"
+        );
+        ends.insert((direct.hit.is_some(), format!("{:?}", direct.end)));
+    }
+    // Both returns and misses were compared.
+    assert!(ends.contains(&(true, "Landed".into())), "{ends:?}");
+    assert!(ends.contains(&(false, "FellBelow".into())), "{ends:?}");
 }
