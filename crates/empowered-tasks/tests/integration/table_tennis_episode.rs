@@ -132,6 +132,28 @@ fn time_limit_and_recording() {
 }
 
 #[test]
+fn a_huge_or_infinite_time_limit_allocates_nothing_by_it() {
+    let physics = Physics::new(PhysicsConfig::default()).unwrap();
+    let task = TableTennisTask::new(TableTennisConfig::default()).unwrap();
+    let rest = JointTrajectory::constant(task.robot().config().rest_posture, 0.002);
+    for max_time in [1e12, f64::INFINITY] {
+        let options = EpisodeOptions {
+            max_time,
+            record_every: 0,
+        };
+        // The missed ball still ends the episode when it falls below the table plane.
+        let episode = simulate(
+            &physics,
+            task.robot(),
+            BallGun::default().nominal(),
+            &rest,
+            &options,
+        );
+        assert_eq!(episode.end, EpisodeEnd::FellBelow, "max_time {max_time}");
+    }
+}
+
+#[test]
 fn replaying_the_free_flight_changes_no_bit_of_an_episode() {
     let task = TableTennisTask::new(TableTennisConfig::default()).unwrap();
     let physics = task.player().physics();
