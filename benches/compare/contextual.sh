@@ -5,14 +5,8 @@
 # Usage: benches/compare/contextual.sh [repeats of each prototype Empowered Skills update, default 3]
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-venv=target/compare-venv
-if [ ! -x "$venv/bin/python" ]; then
-    python3 -m venv "$venv"
-    "$venv/bin/pip" install --quiet numpy scipy
-fi
+. benches/compare/venv.sh
 cargo bench -p empowered --bench contextual >target/compare-contextual-criterion.log 2>&1
-# One core for both: criterion's update is single-threaded, so NumPy's BLAS is too.
-export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1
 "$venv/bin/python" benches/compare/contextual_prototype.py --check
 proto=$("$venv/bin/python" benches/compare/contextual_prototype.py "${1:-3}")
 "$venv/bin/python" - "$proto" <<'PY'

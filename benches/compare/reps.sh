@@ -6,17 +6,12 @@
 # Usage: benches/compare/reps.sh [repeats of the MushroomRL update, default 2000]
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-venv=target/compare-venv
-if [ ! -x "$venv/bin/python" ]; then
-    python3 -m venv "$venv"
-    "$venv/bin/pip" install --quiet numpy scipy
-fi
+. benches/compare/venv.sh
 if ! "$venv/bin/python" -c "import importlib.util, sys; sys.exit(importlib.util.find_spec('mushroom_rl') is None)"; then
     "$venv/bin/pip" install --quiet --no-deps mushroom-rl==1.10.2
 fi
 # The bench writes target/compare-reps-batch.json before it measures.
 cargo bench -p empowered --bench update -- reps_update >target/compare-reps-criterion.log 2>&1
-export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1
 mush=$("$venv/bin/python" benches/compare/reps_mushroom.py target/compare-reps-batch.json "${1:-2000}")
 ours=$("$venv/bin/python" -c "import json; print(json.load(open('target/criterion/reps_update_n50_d30/new/estimates.json'))['median']['point_estimate'] * 1e-9)")
 "$venv/bin/python" - "$mush" "$ours" <<'PY'

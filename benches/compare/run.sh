@@ -5,14 +5,8 @@
 # Usage: benches/compare/run.sh [repeats of the 2-D prototype update, default 5] [3-D, default 1; 0 skips it]
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-venv=target/compare-venv
-if [ ! -x "$venv/bin/python" ]; then
-    python3 -m venv "$venv"
-    "$venv/bin/pip" install --quiet numpy scipy
-fi
+. benches/compare/venv.sh
 cargo bench -p empowered --bench update >target/compare-criterion.log 2>&1
-# One core for both: criterion's update is single-threaded, so NumPy's BLAS is too.
-export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1
 proto=$("$venv/bin/python" benches/compare/prototype.py "${1:-5}" "${2:-1}")
 median() { # criterion's median estimate in seconds
     "$venv/bin/python" -c "import json,sys; print(json.load(open(sys.argv[1]))['median']['point_estimate'] * 1e-9)" \
