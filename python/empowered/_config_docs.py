@@ -89,6 +89,7 @@ CONFIG_DOCS = {
         'pinned': ('Option<JointFeatures>', 'Pinned features (then `count` is ignored); context widths are in context units.'),
         'min_width_cells': ('f64', 'Smallest outcome width, in quadrature cells (default 1).'),
         'min_context_width': ('f64', "Smallest context width, in units of the batch's context standard deviation (default 0.05)."),
+        'context_width_scale': ('f64', "Multiplier of the median-rule context widths (default 1, the thesis's rule carried over to contexts). In a 6-D context space the median distance is about 3.4 standard deviations, so κ stays 0.4–0.8 across a batch and (*) ties mostly the marginal outcome density; a smaller multiplier makes the features local in context."),
     },
     'JointFeatures': {
         'outcome': ('RbfFeatures', "The outcome RBFs φ^O (the thesis's features)."),

@@ -128,6 +128,14 @@ impl ContextualEmpoweredConfig {
                 return Err(Error::param(name, v, "must be a finite number ≥ 0"));
             }
         }
+        let scale = self.features.context_width_scale;
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(Error::param(
+                "features.context_width_scale",
+                scale,
+                "must be a finite number > 0",
+            ));
+        }
         if !(self.nu_bound.is_finite() && self.nu_bound > 0.0) {
             return Err(Error::param("nu_bound", self.nu_bound, "must be > 0"));
         }

@@ -22,6 +22,11 @@ pub struct JointFeatureConfig {
     /// Smallest context width, in units of the batch's context standard deviation
     /// (default 0.05).
     pub min_context_width: f64,
+    /// Multiplier of the median-rule context widths (default 1, the thesis's rule carried
+    /// over to contexts). In a 6-D context space the median distance is about 3.4 standard
+    /// deviations, so κ stays 0.4–0.8 across a batch and (*) ties mostly the marginal
+    /// outcome density; a smaller multiplier makes the features local in context.
+    pub context_width_scale: f64,
 }
 
 impl Default for JointFeatureConfig {
@@ -31,6 +36,7 @@ impl Default for JointFeatureConfig {
             pinned: None,
             min_width_cells: 1.0,
             min_context_width: 0.05,
+            context_width_scale: 1.0,
         }
     }
 }
@@ -207,8 +213,7 @@ pub(crate) fn draw_features(
                 .sum();
         }
         cwidths.push(
-            median(&mut d2)
-                .sqrt()
+            (median(&mut d2).sqrt() * config.context_width_scale)
                 .max(config.min_context_width)
                 .max(1e-300),
         );

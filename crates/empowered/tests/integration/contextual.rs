@@ -380,3 +380,46 @@ fn bad_input_is_an_error_not_a_panic() {
     )
     .is_err());
 }
+
+#[test]
+fn the_context_width_scale_multiplies_the_median_rule_widths() {
+    let q = start();
+    let (contexts, thetas, rewards, outcomes) = varied_batch(&q, 40, 3);
+    let batch = ContextualBatch::with_outcomes(&contexts, &thetas, &rewards, &outcomes);
+    let features = |scale: f64, floor: f64| {
+        let cfg = ContextualEmpoweredConfig {
+            beta: 0.2,
+            features: JointFeatureConfig {
+                context_width_scale: scale,
+                min_context_width: floor,
+                ..JointFeatureConfig::default()
+            },
+            ..ContextualEmpoweredConfig::default()
+        };
+        let up = contextual_empowered_update(&q, &chol(&q), &batch, &cfg, &region(), 0).unwrap();
+        assert!(up.report.kl <= cfg.epsilon * (1.0 + 1e-9));
+        up.features
+    };
+    let (one, half) = (features(1.0, 0.0), features(0.5, 0.0));
+    // Same centres (the draw does not depend on the scale), half the context widths, the
+    // outcome widths untouched.
+    assert_eq!(one.context_centers, half.context_centers);
+    assert_eq!(one.outcome, half.outcome);
+    for (a, b) in one.context_widths.iter().zip(&half.context_widths) {
+        assert!((b - 0.5 * a).abs() <= 1e-15 * a, "{a} {b}");
+    }
+    // The floor still applies after the scale.
+    let floored = features(1e-6, 0.3);
+    assert!(floored.context_widths.iter().all(|&u| u == 0.3));
+    for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        let cfg = ContextualEmpoweredConfig {
+            features: JointFeatureConfig {
+                context_width_scale: bad,
+                ..JointFeatureConfig::default()
+            },
+            ..ContextualEmpoweredConfig::default()
+        };
+        let e = cfg.validate().unwrap_err().to_string();
+        assert!(e.contains("context_width_scale"), "{e}");
+    }
+}
