@@ -153,6 +153,7 @@ const KEYS: [(&str, &[&str]); 7] = [
             "target_outcome_std",
             "quadrature",
             "nu_bound",
+            "features",
             "rollouts_per_context",
         ],
     ),

@@ -9,7 +9,7 @@
 
 use empowered::contextual::{
     ContextualEmpoweredConfig, ContextualEmpoweredSkills, ContextualReps, ContextualRepsConfig,
-    ContextualSearchAlgorithm, LinearGaussianPolicy,
+    ContextualSearchAlgorithm, JointFeatureConfig, LinearGaussianPolicy,
 };
 use empowered::mixture::{Adaptation, MixtureConfig, MixtureEmpoweredSkills};
 use empowered::{
@@ -178,6 +178,9 @@ pub struct ContextualEmpoweredSpec {
     /// The bound on |ν| of the dual.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub nu_bound: Option<f64>,
+    /// The joint outcome–context features (default: 20 centres, the median rule).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub features: Option<JointFeatureConfig>,
     /// Training rollouts per drawn context (default 1): each iteration draws
     /// samples / k contexts and rolls each out k times (k must divide the samples). With
     /// k ≥ 2 a diversity target is measured within the repeated contexts, exactly whatever
@@ -455,6 +458,7 @@ impl AlgorithmSpec {
                     seed,
                     quadrature: s.quadrature.unwrap_or(base.quadrature),
                     nu_bound: s.nu_bound.unwrap_or(base.nu_bound),
+                    features: s.features.clone().unwrap_or(base.features),
                     ..base
                 })
             }
@@ -713,6 +717,22 @@ mod tests {
             panic!("contextual Empowered Skills")
         };
         assert_eq!(c.target_outcome_entropy, Some(-3.0));
+        assert_eq!(c.features.context_width_scale, 1.0);
+        let local: AlgorithmSpec = toml::from_str(
+            "algorithm = \"contextual-empowered\"\nbeta = 2.5\n[features]\ncontext_width_scale = 0.5",
+        )
+        .unwrap();
+        let AlgorithmConfig::ContextualEmpowered(c) = local.config(&d(), 0) else {
+            panic!("contextual Empowered Skills")
+        };
+        assert_eq!(c.features.context_width_scale, 0.5);
+        assert_eq!(c.features.count, 20);
+        let bad: AlgorithmSpec = toml::from_str(
+            "algorithm = \"contextual-empowered\"\nbeta = 2.5\n[features]\ncontext_width_scale = 0.0",
+        )
+        .unwrap();
+        let e = bad.validate(&d()).unwrap_err();
+        assert!(e.to_string().contains("context_width_scale"), "{e}");
         let mix: AlgorithmSpec = toml::from_str(
             "algorithm = \"mixture-empowered\"\nbeta = 0.5\ncomponents = 4\ntarget_outcome_std = [4.95, 4.95]",
         )

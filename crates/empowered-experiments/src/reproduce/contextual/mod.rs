@@ -72,6 +72,7 @@ pub fn settings(betas: &[f64]) -> Vec<SettingSpec> {
                 target_outcome_std: None,
                 quadrature: None,
                 nu_bound: None,
+                features: None,
                 rollouts_per_context: None,
             },
         ))

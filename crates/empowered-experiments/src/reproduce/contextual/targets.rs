@@ -56,6 +56,7 @@ pub fn target_setting(std: f64, dim: usize) -> SettingSpec {
             target_outcome_std: Some(vec![std; dim]),
             quadrature: None,
             nu_bound: None,
+            features: None,
             rollouts_per_context: Some(ROLLOUTS_PER_CONTEXT),
         },
     ))
