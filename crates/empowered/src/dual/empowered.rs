@@ -4,9 +4,8 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::features::splitmix64;
-use super::gram::gram_into;
+use super::{gram_into, SolverOptions, HESSIAN_NODES};
 use super::{log_sum_exp, softmax_in_place, softmax_into, solver, DualSolution, NodeFeatures};
-use super::{SolverOptions, HESSIAN_NODES};
 
 /// The Empowered Skills dual on samples: features Φ (N×k) of the sample outcomes, the
 /// quadrature rule (node features G for M nodes, ln w: M) and the standardised rewards.
@@ -169,8 +168,8 @@ impl EmpoweredDual<'_> {
             }
             let mut h = (bm.transpose() * &bm) / eta;
             // Outcome part: β' Cov_p̂(φ) (+ β'λ I) in the ν block, with
-            // Cov = Σ_m p_m (g_m − ḡ)(g_m − ḡ)ᵀ as the Gram matrix of the centred,
-            // weighted node features (`super::gram`).
+            // Cov = Σ_m p_m (g_m − ḡ)(g_m − ḡ)ᵀ as one k×S·S×k product (SIMD gemm; the
+            // S×k factor is a strided view of the same buffer, not a copy).
             // The Hessian only shapes the steps (value and gradient are exact), so when p̂
             // is spread over many nodes it is estimated from a subset of about 1024 of them,
             // reweighted; the trust region absorbs the difference. On a grid whose nodes all
@@ -197,18 +196,15 @@ impl EmpoweredDual<'_> {
             };
             let sub_mass: f64 = subset.iter().map(|&m| p[m]).sum();
             let scale = if sub_mass > 0.0 { 1.0 / sub_mass } else { 1.0 };
-            // Filled node by node without zeroing first, each node's k features padded to
-            // a multiple of 4 for the Gram kernel.
-            let ld = k.div_ceil(4) * 4;
-            let mut centred = Vec::with_capacity(ld * subset.len());
+            // Filled node by node without zeroing first (a k×1024 buffer per Hessian).
+            let mut centred = Vec::with_capacity(k * subset.len());
             for &m in &subset {
                 self.nodes
                     .push_centred(m, gp, (p[m] * scale).sqrt(), &mut centred);
-                centred.resize(centred.len() + ld - k, 0.0);
             }
             let mut cov = DMatrix::<f64>::zeros(k, k);
             if !subset.is_empty() && k > 0 {
-                gram_into(&centred, ld, k, subset.len(), &mut cov);
+                gram_into(&centred, k, subset.len(), &mut cov);
             }
             for i in 0..k {
                 for j in 0..k {

@@ -26,7 +26,6 @@ use crate::algorithm::SolverStatus;
 
 mod empowered;
 mod features;
-mod gram;
 mod reps;
 pub(crate) mod solver;
 
@@ -91,6 +90,39 @@ fn softmax_into_reference(xs: &[f64], out: &mut [f64]) -> f64 {
 /// columns of both the result and the left factor exceed this (its `SMALL_DIM`), and
 /// otherwise runs one matrix–vector product per column, which sums in another order.
 pub(crate) const NALGEBRA_SMALL_DIM: usize = 5;
+
+/// A·Aᵀ of the k×S column-major matrix `a` (the outcome covariance of the dual's
+/// Hessian from its centred, weighted nodes), written into `out` (k×k).
+///
+/// The product is symmetric: from k = 14 on, the rows split into the first 8 (one row
+/// block of `matrixmultiply`'s kernel) and the rest, and only the upper blocks are
+/// multiplied, the lower one mirrored, which saves about a quarter of the kernel's work.
+/// Each entry is the dot product one k×S·S×k product computes, term for term in the same
+/// order (the kernel's order over S does not depend on where the entry lies in its
+/// result, and x·y = y·x), so the result is the same to the bit.
+pub(crate) fn gram_into(a: &[f64], k: usize, s: usize, out: &mut nalgebra::DMatrix<f64>) {
+    const SPLIT: usize = 8;
+    let dm = nalgebra::DMatrixView::from_slice(a, k, s);
+    let dt = nalgebra::DMatrixView::from_slice_with_strides(a, s, k, k, 1);
+    if k <= SPLIT + NALGEBRA_SMALL_DIM || s <= NALGEBRA_SMALL_DIM {
+        out.gemm(1.0, &dm, &dt, 0.0);
+        return;
+    }
+    let r = k - SPLIT;
+    let (top, rest) = (dm.rows(0, SPLIT), dm.rows(SPLIT, r));
+    let (left, right) = (dt.columns(0, SPLIT), dt.columns(SPLIT, r));
+    out.view_mut((0, 0), (SPLIT, SPLIT))
+        .gemm(1.0, &top, &left, 0.0);
+    out.view_mut((0, SPLIT), (SPLIT, r))
+        .gemm(1.0, &top, &right, 0.0);
+    out.view_mut((SPLIT, SPLIT), (r, r))
+        .gemm(1.0, &rest, &right, 0.0);
+    for i in SPLIT..k {
+        for j in 0..SPLIT {
+            out[(i, j)] = out[(j, i)];
+        }
+    }
+}
 
 /// KL(w ‖ uniform) = Σ w_i ln(N w_i) of normalised weights.
 pub fn kl_to_uniform(w: &[f64]) -> f64 {
@@ -239,6 +271,32 @@ mod tests {
         );
         REFERENCE_KERNELS.with(|r| r.set(false));
         up.unwrap().report
+    }
+
+    #[test]
+    fn the_blocked_gram_product_is_the_full_one_to_the_bit() {
+        for (k, s) in [
+            (20, 1024),
+            (20, 3150),
+            (20, 7),
+            (14, 300),
+            (13, 300),
+            (30, 999),
+            (20, 3),
+        ] {
+            let a: Vec<f64> = (0..k * s)
+                .map(|i| (0.731 * i as f64).sin() * (1.0 + (i % 7) as f64 * 1e-3))
+                .collect();
+            let mut blocked = nalgebra::DMatrix::zeros(k, k);
+            gram_into(&a, k, s, &mut blocked);
+            let dm = nalgebra::DMatrixView::from_slice(&a, k, s);
+            let dt = nalgebra::DMatrixView::from_slice_with_strides(&a, s, k, k, 1);
+            let mut full = nalgebra::DMatrix::zeros(k, k);
+            full.gemm(1.0, &dm, &dt, 0.0);
+            let bits =
+                |m: &nalgebra::DMatrix<f64>| m.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&blocked), bits(&full), "k = {k}, S = {s}");
+        }
     }
 
     #[test]
